@@ -1,0 +1,16 @@
+"""shizuku — 3D incompressible SPH for free-surface liquids with surface tension, heat transfer
+and solidification (after Shigeta, Agawa, Hongo, Izawa & Fukunishi, Tohoku University).
+
+    import shizuku
+    cfg = shizuku.load_case("hydrostatic", overrides={"case.end_time": 0.2})
+    res = shizuku.run(cfg, out="runs/hydro")
+    res.summary["pressure_rms_error"], res.diagnostics["density_error_max"]
+"""
+
+from .config import Config, builtin_cases, load_case
+from .errors import CaseError, ShizukuError, SimulationError
+from .run import Result, resume, run
+
+__version__ = "0.1.0"
+__all__ = ["Config", "load_case", "builtin_cases", "run", "resume", "Result",
+           "ShizukuError", "CaseError", "SimulationError", "__version__"]

@@ -1,0 +1,138 @@
+"""Command line: ``shizuku cases | check | run``.  Bad input: one paragraph, exit status 2."""
+
+from __future__ import annotations
+
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+import click
+
+from .config import builtin_cases, describe, load_case
+from .errors import ShizukuError
+
+
+def _fail(exc: Exception) -> None:
+    code = getattr(exc, "exit_code", 1)
+    click.echo(f"shizuku: error: {exc}", err=True)
+    sys.exit(code)
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="shizuku")
+def main():
+    """shizuku — 3D incompressible SPH for droplets and solidifying films."""
+
+
+@main.command("cases")
+def cases_cmd():
+    """List the built-in cases."""
+    for name, path in sorted(builtin_cases().items()):
+        try:
+            desc = tomllib.loads(path.read_text()).get("case", {}).get("description", "")
+        except tomllib.TOMLDecodeError:
+            desc = "(unreadable)"
+        click.echo(f"{name:<22} {desc}")
+
+
+@main.command("check")
+@click.argument("case")
+@click.option("--set", "overrides", multiple=True, metavar="SECTION.KEY=VALUE", help="override a case key")
+def check_cmd(case, overrides):
+    """Validate CASE (built-in name or TOML file) and print the resolved configuration with units."""
+    try:
+        cfg = load_case(case, list(overrides))
+        from . import geometry
+
+        walls = geometry.build_walls(cfg)
+        s = geometry.build_state(cfg, walls)
+    except ShizukuError as exc:
+        _fail(exc)
+    click.echo(describe(cfg))
+    n_liq = int((s.phase == 0).sum())
+    click.echo(f"# particles: {s.n} ({n_liq} liquid, {s.n - n_liq} wall)")
+
+
+class _Progress:
+    """A rich progress bar in a terminal, plain log lines otherwise."""
+
+    def __init__(self, end_time: float, tty: bool):
+        self.end = end_time
+        self.tty = tty
+        self.last = 0.0
+        self.bar = None
+        if tty:
+            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+            self.bar = Progress(TextColumn("[bold]t = {task.fields[t]} s"), BarColumn(),
+                                TextColumn("{task.percentage:>5.1f}%"), TextColumn("{task.fields[info]}"),
+                                TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), transient=False)
+            self.task = self.bar.add_task("run", total=end_time, t="0", info="")
+            self.bar.start()
+
+    def __call__(self, sim):
+        info = (f"dt {sim.dt_last:.2e} ({sim.lim_name})  iter {sim.last_info.sweeps:>3d}  "
+                f"drho {sim.last_info.density_error:.1e}")
+        if self.bar is not None:
+            self.bar.update(self.task, completed=sim.t, t=f"{sim.t:.4g}", info=info)
+        elif time.monotonic() - self.last > 10.0 or sim.t >= self.end:
+            self.last = time.monotonic()
+            click.echo(f"t = {sim.t:.5g} / {self.end:g} s  step {sim.step}  {info}", err=True)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.stop()
+
+
+@main.command("run")
+@click.argument("case", required=False)
+@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), help="output directory")
+@click.option("--end-time", type=float, default=None, help="simulated end time [s] (overrides case.end_time)")
+@click.option("--set", "overrides", multiple=True, metavar="SECTION.KEY=VALUE", help="override a case key")
+@click.option("--resume", "resume_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="continue the run in this directory from its checkpoint")
+@click.option("--force", is_flag=True, help="overwrite a non-empty output directory")
+@click.option("--quiet", is_flag=True, help="no progress output")
+def run_cmd(case, out, end_time, overrides, resume_dir, force, quiet):
+    """Run CASE (built-in name or TOML file) writing the results to --out DIR."""
+    from .run import Interrupted, resume, run
+
+    try:
+        if resume_dir is None and (case is None or out is None):
+            raise click.UsageError("give CASE and --out DIR, or --resume DIR")
+        if resume_dir is not None and (case is not None or overrides):
+            raise click.UsageError("--resume DIR takes no CASE and no --set (the run's config.toml is used)")
+        if end_time is not None and not end_time > 0:
+            from .errors import CaseError
+
+            raise CaseError(f"--end-time must be positive (got {end_time:g}).")
+        log = (lambda m: None) if quiet else (lambda m: click.echo(m, err=True))
+        if resume_dir is not None:
+            cfg_path = resume_dir / "config.toml"
+            end = end_time or (load_case(cfg_path).case.end_time if cfg_path.exists() else 1.0)
+        else:
+            cfg = load_case(case, list(overrides))
+            end = end_time or cfg.case.end_time
+        prog = None if quiet else _Progress(end, sys.stderr.isatty())
+        t0 = time.perf_counter()
+        try:
+            if resume_dir is not None:
+                res = resume(resume_dir, end_time=end_time, progress=prog, log=log)
+            else:
+                res = run(cfg, out, end_time=end_time, force=force, progress=prog, log=log)
+        finally:
+            if prog is not None:
+                prog.close()
+        s = res.summary
+        click.echo(f"done: {s['case']} to t = {s['time']:.6g} s in {s['steps']} steps, "
+                   f"{time.perf_counter() - t0:.1f} s wall; mean {s['iterations_mean']:.2f} correction sweeps "
+                   f"per step, max density error {s['density_error_max']:.2e}; results in {res.out}", err=True)
+    except click.UsageError:
+        raise
+    except Interrupted as exc:
+        click.echo(f"shizuku: interrupted ({exc}); checkpoint written. Continue with: "
+                   f"shizuku run --resume {resume_dir or out}", err=True)
+        sys.exit(130)
+    except ShizukuError as exc:
+        _fail(exc)

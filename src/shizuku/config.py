@@ -1,0 +1,338 @@
+"""Validated case schema (TOML, SI units).
+
+Every key has a default, a unit and a one-line meaning, kept next to it in ``Field``.
+Unknown keys are errors (``extra="forbid"``).  Temperatures are in degrees Celsius
+throughout the schema and every temperature key ends in ``_C``.
+
+A case is read with :func:`load_case`; ``--set section.key=value`` overrides are applied
+to the raw TOML tree before validation, so they obey exactly the same rules.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .errors import CaseError
+
+Vec3 = tuple[float, float, float]
+
+
+def _f(default, unit: str, doc: str, **kw):
+    """A field with its unit and meaning attached (shown by ``shizuku check`` and the docs)."""
+    return Field(default, description=doc, json_schema_extra={"unit": unit}, **kw)
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+class CaseSection(_Section):
+    name: str = _f("unnamed", "-", "case name, used in messages and summary.json")
+    description: str = _f("", "-", "one-line description of the case")
+    analysis: Literal["none", "hydrostatic", "poiseuille", "dam-break"] = _f(
+        "none", "-", "case-specific metrics written to summary.json (registry name)")
+    end_time: float = _f(1.0, "s", "simulated end time", gt=0.0)
+    output_interval: float = _f(0.05, "s", "simulated time between frames, diagnostics rows and checkpoints", gt=0.0)
+
+
+class NumericsSection(_Section):
+    dx: float = _f(1.0e-3, "m", "initial particle spacing (cubic lattice)", gt=0.0)
+    h_over_dx: float = _f(1.2, "-", "smoothing length h in units of dx; kernel support is 2h", ge=1.0, le=2.0)
+    wall_layers: int = _f(0, "-", "wall particle layers; 0 = enough to fill the kernel support, ceil(2h/dx)", ge=0, le=8)
+    skin: float = _f(0.3, "h", "neighbour-list skin as a fraction of h (lists rebuilt when particles moved far enough)", gt=0.0, le=2.0)
+
+
+class TimeSection(_Section):
+    cfl: float = _f(0.25, "-", "advective limit: dt <= cfl * h / max|v|", gt=0.0, le=1.0)
+    force_number: float = _f(0.25, "-", "body-force limit: dt <= force_number * sqrt(h / max|a|)", gt=0.0, le=1.0)
+    viscous_number: float = _f(0.125, "-", "viscous limit: dt <= viscous_number * h^2 * rho / mu", gt=0.0, le=0.5)
+    capillary_number: float = _f(0.5, "-", "capillary limit: dt <= capillary_number * sqrt(rho h^3 / (2 pi gamma))", gt=0.0, le=1.0)
+    thermal_number: float = _f(0.1, "-", "thermal limit: dt <= thermal_number * h^2 * rho C / K", gt=0.0, le=0.5)
+    dt_max: float = _f(1.0e-3, "s", "largest time step allowed", gt=0.0)
+    dt_min: float = _f(1.0e-10, "s", "time-step floor; a step below it stops the run", gt=0.0)
+
+
+class SolverSection(_Section):
+    method: Literal["particle-diagonal", "uniform-diagonal"] = _f(
+        "particle-diagonal", "-",
+        "position-correction iteration: 'particle-diagonal' (per-particle Jacobi diagonal, as IISPH, "
+        "Ihmsen et al. 2014) or 'uniform-diagonal' (one lattice diagonal for all, as PCISPH, "
+        "Solenthaler & Pajarola 2009; closest to the paper's plain iteration)")
+    density_tolerance: float = _f(1.0e-3, "-", "converged when max |rho - rho0| / rho0 over compressed or pressurised liquid is below this", gt=0.0, lt=0.5)
+    max_iterations: int = _f(100, "-", "iteration cap per step; reaching it is reported in diagnostics", ge=1, le=100000)
+    relaxation: float = _f(0.5, "-", "Jacobi relaxation factor omega of the pressure increment", gt=0.0, le=1.0)
+    warm_start: bool = _f(False, "-", "incremental projection: apply the previous step's pressure in the predictor and solve only for the increment (fewer sweeps, but the pressure error left inside the tolerance persists and drives slow spurious flow; off = the paper's scheme, P rebuilt every step)")
+    initial_pressure: Literal["zero", "hydrostatic"] = _f(
+        "hydrostatic", "-", "pressure at t = 0: zero, or rho0 |g| times the depth below the top of each liquid column")
+    max_nonconverged_steps: int = _f(50, "-", "stop the run after this many consecutive steps at the iteration cap", ge=1)
+
+
+class PhysicsSection(_Section):
+    gravity: Vec3 = _f((0.0, 0.0, -9.81), "m/s^2", "body acceleration (gravity or a driving body force)")
+
+
+class FluidSection(_Section):
+    density: float = _f(1000.0, "kg/m^3", "rest density rho0 of the liquid", gt=0.0)
+    viscosity: float = _f(1.0e-3, "Pa s", "dynamic viscosity mu", ge=0.0)
+    temperature_C: float = _f(20.0, "degC", "initial liquid temperature")
+
+
+class DomainSection(_Section):
+    lo: Vec3 | None = _f(None, "m", "lower corner of the simulation domain; default: bounding box of all particles padded by 2h")
+    hi: Vec3 | None = _f(None, "m", "upper corner of the simulation domain; default as lo")
+    periodic: tuple[bool, bool, bool] = _f((False, False, False), "-", "periodic axes (x, y, z); a periodic axis needs lo and hi")
+
+
+class BoxBody(_Section):
+    shape: Literal["box"] = "box"
+    lo: Vec3 = _f(..., "m", "lower corner of the liquid block")
+    hi: Vec3 = _f(..., "m", "upper corner of the liquid block")
+    velocity: Vec3 = _f((0.0, 0.0, 0.0), "m/s", "initial velocity")
+    tag: int = _f(0, "-", "integer written to the Tag point array (body of origin, colouring)")
+
+
+class SphereBody(_Section):
+    shape: Literal["sphere"] = "sphere"
+    center: Vec3 = _f(..., "m", "centre of the liquid sphere")
+    radius: float = _f(..., "m", "radius of the liquid sphere", gt=0.0)
+    velocity: Vec3 = _f((0.0, 0.0, 0.0), "m/s", "initial velocity")
+    tag: int = _f(0, "-", "integer written to the Tag point array")
+
+
+Body = Annotated[Union[BoxBody, SphereBody], Field(discriminator="shape")]
+
+FACES = ("-x", "+x", "-y", "+y", "-z", "+z")
+
+
+class BoxWall(_Section):
+    shape: Literal["box"] = "box"
+    lo: Vec3 = _f(..., "m", "lower corner of the container's inside")
+    hi: Vec3 = _f(..., "m", "upper corner of the container's inside")
+    open: list[Literal["-x", "+x", "-y", "+y", "-z", "+z"]] = _f([], "-", "faces without a wall, e.g. ['+z'] for an open tank")
+    gate: Literal["", "-x", "+x", "-y", "+y", "-z", "+z"] = _f("", "-", "face whose wall is removed at gate_open_time ('' = none)")
+    gate_open_time: float = _f(0.0, "s", "time at which the gate wall is removed", ge=0.0)
+    temperature_C: float = _f(20.0, "degC", "wall temperature")
+
+    @model_validator(mode="after")
+    def _check(self):
+        if any(h <= l for l, h in zip(self.lo, self.hi)):
+            raise ValueError("hi must exceed lo on every axis")
+        if self.gate and self.gate in self.open:
+            raise ValueError(f"gate face {self.gate!r} is also listed as open")
+        return self
+
+
+class PlaneWall(_Section):
+    shape: Literal["plane"] = "plane"
+    origin: Vec3 = _f(..., "m", "a point on the wall surface at its upper (uphill) edge, at the centre of its width")
+    angle_deg: float = _f(0.0, "deg", "inclination about the y axis; the surface descends along +x", ge=0.0, lt=90.0)
+    length: float = _f(..., "m", "extent along the slope (downhill)", gt=0.0)
+    width: float = _f(..., "m", "extent across the slope (y)", gt=0.0)
+    temperature_C: float = _f(20.0, "degC", "wall temperature")
+
+
+Wall = Annotated[Union[BoxWall, PlaneWall], Field(discriminator="shape")]
+
+
+class OutputSection(_Section):
+    frames: bool = _f(True, "-", "write frames/*.vtu and particles.pvd")
+    include_walls: bool = _f(True, "-", "write wall particles into the frames")
+    checkpoint: bool = _f(True, "-", "write checkpoint.h5 at every output interval")
+
+
+class Config(_Section):
+    case: CaseSection = CaseSection()
+    numerics: NumericsSection = NumericsSection()
+    time: TimeSection = TimeSection()
+    solver: SolverSection = SolverSection()
+    physics: PhysicsSection = PhysicsSection()
+    fluid: FluidSection = FluidSection()
+    domain: DomainSection = DomainSection()
+    output: OutputSection = OutputSection()
+    body: list[Body] = _f([], "-", "liquid bodies ([[body]] tables)")
+    wall: list[Wall] = _f([], "-", "wall bodies ([[wall]] tables)")
+
+    @field_validator("body")
+    @classmethod
+    def _need_body(cls, v):
+        if not v:
+            raise ValueError("a case needs at least one [[body]] of liquid")
+        return v
+
+    @model_validator(mode="after")
+    def _consistency(self):
+        dx = self.numerics.dx
+        for i, b in enumerate(self.body):
+            size = b.radius * 2 if isinstance(b, SphereBody) else min(h - l for l, h in zip(b.lo, b.hi))
+            if isinstance(b, BoxBody) and any(h <= l for l, h in zip(b.lo, b.hi)):
+                raise ValueError(f"body[{i}]: hi must exceed lo on every axis")
+            if size < dx:
+                raise ValueError(f"body[{i}]: numerics.dx = {dx:g} m is larger than the body ({size:g} m); no particle would fit")
+        d = self.domain
+        for ax, per in enumerate(d.periodic):
+            if per and (d.lo is None or d.hi is None):
+                raise ValueError(f"domain.periodic[{ax}] is true but domain.lo/domain.hi are not given")
+        if d.lo is not None and d.hi is not None and any(h <= l for l, h in zip(d.lo, d.hi)):
+            raise ValueError("domain.hi must exceed domain.lo on every axis")
+        if (d.lo is None) != (d.hi is None):
+            raise ValueError("give both domain.lo and domain.hi, or neither")
+        if self.time.dt_min >= self.time.dt_max:
+            raise ValueError("time.dt_min must be below time.dt_max")
+        return self
+
+    # derived quantities -------------------------------------------------------------
+    @property
+    def h(self) -> float:
+        return self.numerics.h_over_dx * self.numerics.dx
+
+    @property
+    def wall_layers(self) -> int:
+        n = self.numerics.wall_layers
+        return n if n > 0 else int(math.ceil(2.0 * self.numerics.h_over_dx - 1e-9))
+
+
+# ------------------------------------------------------------------------------------
+# loading, overrides, errors
+
+
+def builtin_cases() -> dict[str, Path]:
+    """Built-in case name -> path of its TOML file."""
+    root = resources.files("shizuku") / "cases"
+    return {Path(p.name).stem: Path(str(p)) for p in root.iterdir() if p.name.endswith(".toml")}
+
+
+def resolve_case_path(case: str | Path) -> Path:
+    p = Path(case)
+    if p.suffix == ".toml" or p.exists() or "/" in str(case):
+        if not p.exists():
+            raise CaseError(f"case file {str(p)!r} does not exist.")
+        if p.is_dir():
+            raise CaseError(f"{str(p)!r} is a directory, not a TOML case file.")
+        return p
+    cases = builtin_cases()
+    if str(case) not in cases:
+        raise CaseError(f"unknown case {str(case)!r}: it is neither a built-in case "
+                        f"({', '.join(sorted(cases))}) nor an existing TOML file.")
+    return cases[str(case)]
+
+
+def _parse_value(text: str) -> Any:
+    """Parse the right-hand side of --set as a TOML value; bare words are strings."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_overrides(tree: dict, overrides: list[str] | dict | None, source: str) -> dict:
+    if not overrides:
+        return tree
+    items = overrides.items() if isinstance(overrides, dict) else [_split_override(o, source) for o in overrides]
+    for key, value in items:
+        if isinstance(value, str) and not isinstance(overrides, dict):
+            value = _parse_value(value)
+        parts = key.split(".")
+        node: Any = tree
+        for i, part in enumerate(parts[:-1]):
+            if isinstance(node, list):
+                try:
+                    node = node[int(part)]
+                except (ValueError, IndexError):
+                    raise CaseError(f"{source}: override {key!r}: {part!r} is not a valid index into "
+                                    f"{'.'.join(parts[:i])!r}.") from None
+            else:
+                node = node.setdefault(part, {})
+                if not isinstance(node, (dict, list)):
+                    raise CaseError(f"{source}: override {key!r}: {'.'.join(parts[:i + 1])!r} is a value, not a section.")
+        last = parts[-1]
+        if isinstance(node, list):
+            try:
+                node[int(last)] = value
+            except (ValueError, IndexError):
+                raise CaseError(f"{source}: override {key!r}: bad index {last!r}.") from None
+        else:
+            node[last] = value
+    return tree
+
+
+def _split_override(text: str, source: str) -> tuple[str, str]:
+    if "=" not in text:
+        raise CaseError(f"{source}: override {text!r} must have the form section.key=value.")
+    k, v = text.split("=", 1)
+    k = k.strip()
+    if not k or "." not in k:
+        raise CaseError(f"{source}: override {text!r} must name a section and a key, e.g. fluid.viscosity=1e-3.")
+    return k, v.strip()
+
+
+def format_validation_error(err: ValidationError, source: str) -> str:
+    msgs = []
+    for e in err.errors():
+        loc = ".".join(str(p) for p in e["loc"] if not (isinstance(p, str) and p in ("box", "sphere", "plane")))
+        msg = e["msg"]
+        if e["type"] == "extra_forbidden":
+            msg = "unknown key (not part of the case schema; see `shizuku check` or docs/case-reference.md)"
+        elif msg.startswith("Value error, "):
+            msg = msg[len("Value error, "):]
+        inp = e.get("input")
+        shown = f" (got {inp!r})" if e["type"] != "extra_forbidden" and not isinstance(inp, (dict, list)) and inp is not None else ""
+        msgs.append(f"key '{loc}': {msg}{shown}" if loc else msg)
+    return f"invalid case file {source}: " + "; ".join(msgs) + "."
+
+
+def config_from_tree(tree: dict, source: str) -> Config:
+    try:
+        return Config.model_validate(tree)
+    except ValidationError as err:
+        raise CaseError(format_validation_error(err, source)) from None
+
+
+def load_case(case: str | Path, overrides: list[str] | dict | None = None) -> Config:
+    """Read, override and validate a case: a built-in case name or a TOML file path."""
+    path = resolve_case_path(case)
+    try:
+        tree = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise CaseError(f"case file {str(path)!r} is not valid TOML: {err}.") from None
+    except OSError as err:
+        raise CaseError(f"case file {str(path)!r} cannot be read: {err.strerror}.") from None
+    tree = apply_overrides(tree, overrides, str(path))
+    return config_from_tree(tree, str(path))
+
+
+def config_to_toml(cfg: Config) -> str:
+    import tomli_w
+
+    data = cfg.model_dump(mode="json", exclude_none=True)
+    return tomli_w.dumps(data)
+
+
+def describe(cfg: Config) -> str:
+    """The fully resolved configuration with units and meanings, TOML-like."""
+    lines: list[str] = []
+
+    def emit(model: BaseModel, header: str):
+        lines.append(header)
+        for name, field in type(model).model_fields.items():
+            val = getattr(model, name)
+            if isinstance(val, BaseModel) or (isinstance(val, list) and val and isinstance(val[0], BaseModel)):
+                continue
+            unit = (field.json_schema_extra or {}).get("unit", "-") if isinstance(field.json_schema_extra, dict) else "-"
+            shown = "unset" if val is None else repr(list(val) if isinstance(val, tuple) else val)
+            lines.append(f"{name:<24} = {shown:<28} # [{unit}] {field.description or ''}")
+        lines.append("")
+
+    for name in ("case", "numerics", "time", "solver", "physics", "fluid", "domain", "output"):
+        emit(getattr(cfg, name), f"[{name}]")
+    for i, b in enumerate(cfg.body):
+        emit(b, f"[[body]]  # {i}")
+    for i, w in enumerate(cfg.wall):
+        emit(w, f"[[wall]]  # {i}")
+    lines.append(f"# derived: h = {cfg.h:.6g} m, kernel support 2h = {2 * cfg.h:.6g} m, wall layers = {cfg.wall_layers}")
+    return "\n".join(lines)

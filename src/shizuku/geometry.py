@@ -1,0 +1,208 @@
+"""Initial particle sets on cell-centred cubic lattices (points offset dx/2 from cell corners).
+
+Liquid bodies: boxes and spheres.  Walls: containers (boxes with optional open faces and a
+removable gate) and inclined planes, ``layers`` particles thick so that the kernel support of
+a liquid particle next to a wall is full.  Each wall also answers ``inside(points)`` — whether a
+point lies in the solid region the wall particles represent — for the wall-crossing check.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import config as C
+from .errors import CaseError
+from .state import LIQUID, WALL, ParticleState
+
+
+def lattice_box(lo, hi, dx: float) -> np.ndarray:
+    """Cell centres lo + (i + 1/2) dx filling the box [lo, hi] (whole cells only)."""
+    lo = np.asarray(lo, float)
+    hi = np.asarray(hi, float)
+    n = np.floor((hi - lo) / dx + 1e-6).astype(int)
+    if np.any(n <= 0):
+        return np.zeros((0, 3))
+    axes = [lo[k] + (np.arange(n[k]) + 0.5) * dx for k in range(3)]
+    X, Y, Z = np.meshgrid(*axes, indexing="ij")
+    return np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])
+
+
+def lattice_sphere(center, radius: float, dx: float) -> np.ndarray:
+    """Lattice points centre + (i + 1/2) dx strictly inside the sphere.
+
+    For radius 1.0 mm and dx 0.1 mm this gives exactly 4224 points (SPEC §2)."""
+    c = np.asarray(center, float)
+    n = int(math.ceil(radius / dx)) + 1
+    g = (np.arange(-n, n) + 0.5) * dx
+    X, Y, Z = np.meshgrid(g, g, g, indexing="ij")
+    pts = np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])
+    return pts[np.einsum("ij,ij->i", pts, pts) < radius * radius] + c
+
+
+class BoxContainer:
+    """A container whose inside is [lo, hi]; wall layers fill the shell around it except on open faces."""
+
+    def __init__(self, spec: C.BoxWall, dx: float, layers: int):
+        self.lo = np.asarray(spec.lo, float)
+        self.hi = np.asarray(spec.hi, float)
+        self.open = set(spec.open)
+        self.gate = spec.gate
+        self.gate_open_time = spec.gate_open_time
+        self.T = spec.temperature_C
+        self.dx = dx
+        self.layers = layers
+
+    def _face_masks(self, p: np.ndarray) -> dict[str, np.ndarray]:
+        return {f"{s}{a}": (p[:, k] < self.lo[k]) if s == "-" else (p[:, k] > self.hi[k])
+                for k, a in enumerate("xyz") for s in "-+"}
+
+    def _gate_region(self, p: np.ndarray, faces: dict[str, np.ndarray]) -> np.ndarray:
+        """The gate is the face's wall only: points beyond the gate face but within the inside
+        range of the other two axes (floor, side walls and their edges stay)."""
+        g = faces[self.gate].copy()
+        for j in (j for j in range(3) if j != "xyz".index(self.gate[1])):
+            g &= (p[:, j] > self.lo[j]) & (p[:, j] < self.hi[j])
+        return g
+
+    def _shell(self, p: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Points beyond some closed face of the inside box (open faces carry no wall)."""
+        faces = self._face_masks(p)
+        shell = np.any(np.column_stack(list(faces.values())), axis=1)
+        for f in self.open:
+            shell &= ~faces[f]
+        return shell, faces
+
+    def particles(self) -> tuple[np.ndarray, np.ndarray]:
+        """Wall points and, per point, the time it is released (gate) or inf."""
+        t = self.layers * self.dx
+        # lattice aligned with the inside box so that wall and liquid lattices continue each other
+        n_in = np.floor((self.hi - self.lo) / self.dx + 1e-6).astype(int)
+        p = lattice_box(self.lo - t, self.lo + n_in * self.dx + t, self.dx)
+        shell, faces = self._shell(p)
+        p = p[shell]
+        release = np.full(p.shape[0], np.inf)
+        if self.gate:
+            release[self._gate_region(p, {k: v[shell] for k, v in faces.items()})] = self.gate_open_time
+        return p, release
+
+    def inside(self, x: np.ndarray, t: float) -> np.ndarray:
+        """Points inside this container's solid shell (the region its wall particles fill)."""
+        t_ = self.layers * self.dx
+        within = np.all((x > self.lo - t_) & (x < self.hi + t_), axis=1)
+        shell, faces = self._shell(x)
+        if self.gate and t >= self.gate_open_time:
+            shell &= ~self._gate_region(x, faces)
+        return within & shell
+
+
+    def push_out(self, x: np.ndarray, t: float) -> int:
+        """Move points that entered the solid shell back onto the wall surface (in place).
+
+        A last-resort non-penetration guard applied after the position correction; returns the
+        number of points moved."""
+        bad = np.flatnonzero(self.inside(x, t))
+        if bad.size == 0:
+            return 0
+        p = x[bad]
+        for k in range(3):
+            for side, face in (("-", f"-{'xyz'[k]}"), ("+", f"+{'xyz'[k]}")):
+                if face in self.open:
+                    continue
+                if side == "-":
+                    m = p[:, k] < self.lo[k]
+                    p[m, k] = self.lo[k]
+                else:
+                    m = p[:, k] > self.hi[k]
+                    p[m, k] = self.hi[k]
+        x[bad] = p
+        return int(bad.size)
+
+
+class InclinedPlane:
+    """A plane wall descending along +x at ``angle`` about the y axis, ``layers`` thick below its surface."""
+
+    def __init__(self, spec: C.PlaneWall, dx: float, layers: int):
+        a = math.radians(spec.angle_deg)
+        self.origin = np.asarray(spec.origin, float)
+        self.down = np.array([math.cos(a), 0.0, -math.sin(a)])   # downhill direction in the surface
+        self.normal = np.array([math.sin(a), 0.0, math.cos(a)])  # outward (upward) surface normal
+        self.ey = np.array([0.0, 1.0, 0.0])
+        self.length, self.width = spec.length, spec.width
+        self.T = spec.temperature_C
+        self.dx, self.layers = dx, layers
+
+    def particles(self) -> tuple[np.ndarray, np.ndarray]:
+        loc = lattice_box((0.0, -self.width / 2, -self.layers * self.dx), (self.length, self.width / 2, 0.0), self.dx)
+        p = self.origin + loc[:, :1] * self.down + loc[:, 1:2] * self.ey + loc[:, 2:3] * self.normal
+        return p, np.full(p.shape[0], np.inf)
+
+    def inside(self, x: np.ndarray, t: float) -> np.ndarray:
+        d = x - self.origin
+        s, y, n = d @ self.down, d @ self.ey, d @ self.normal
+        return (s > 0) & (s < self.length) & (np.abs(y) < self.width / 2) & (n < 0) & (n > -self.layers * self.dx)
+
+
+    def push_out(self, x: np.ndarray, t: float) -> int:
+        bad = np.flatnonzero(self.inside(x, t))
+        if bad.size:
+            n = (x[bad] - self.origin) @ self.normal
+            x[bad] -= n[:, None] * self.normal
+        return int(bad.size)
+
+
+WALL_BUILDERS = {"box": BoxContainer, "plane": InclinedPlane}
+
+
+def build_walls(cfg: C.Config) -> list:
+    return [WALL_BUILDERS[w.shape](w, cfg.numerics.dx, cfg.wall_layers) for w in cfg.wall]
+
+
+def body_points(b, dx: float) -> np.ndarray:
+    if isinstance(b, C.SphereBody):
+        return lattice_sphere(b.center, b.radius, dx)
+    return lattice_box(b.lo, b.hi, dx)
+
+
+def build_state(cfg: C.Config, walls: list) -> ParticleState:
+    """All particles of a case at t = 0: liquid bodies first, then walls; ids 0..N-1 in that order."""
+    dx = cfg.numerics.dx
+    rho0 = cfg.fluid.density
+    m = rho0 * dx ** 3
+    parts = []
+    for i, b in enumerate(cfg.body):
+        pts = body_points(b, dx)
+        if pts.shape[0] == 0:
+            raise CaseError(f"body[{i}] holds no particle at numerics.dx = {dx:g} m.")
+        parts.append(ParticleState.block(pts, phase=LIQUID, m=m, rho=rho0, mu=cfg.fluid.viscosity,
+                                         T=cfg.fluid.temperature_C, tag=b.tag, v=b.velocity))
+    liquid = np.concatenate([p.x for p in parts])
+    for i, w in enumerate(walls):
+        inside = w.inside(liquid, 0.0)
+        if inside.any():
+            k = int(np.argmax(inside))
+            raise CaseError(f"wall[{i}] overlaps the liquid: {int(inside.sum())} liquid particles lie inside it "
+                            f"(first at {tuple(np.round(liquid[k], 9))} m); move the body or the wall.")
+        pts, release = w.particles()
+        blk = ParticleState.block(pts, phase=WALL, m=m, rho=rho0, mu=cfg.fluid.viscosity, T=w.T, tag=-1 - i)
+        blk.release = release
+        parts.append(blk)
+    s = ParticleState.concatenate(parts)
+    _drop_duplicate_walls(s, dx)
+    s.id = np.arange(s.n, dtype=np.int64)
+    return s
+
+
+def _drop_duplicate_walls(s: ParticleState, dx: float) -> None:
+    """Where two walls' particles coincide (within dx/4) keep one, so density is not doubled."""
+    wall = np.flatnonzero(s.phase == WALL)
+    if wall.size == 0:
+        return
+    key = np.round(s.x[wall] / (0.25 * dx)).astype(np.int64)
+    _, first = np.unique(key, axis=0, return_index=True)
+    keep = np.ones(s.n, bool)
+    keep[wall] = False
+    keep[wall[first]] = True
+    if not keep.all():
+        s.keep(keep)

@@ -1,0 +1,96 @@
+"""M4 cubic-spline kernel in 3D (Monaghan & Lattanzio 1985), support 2h.
+
+    W(r, h) = sigma * { 1 - 3/2 q^2 + 3/4 q^3      0 <= q < 1
+                      { 1/4 (2 - q)^3              1 <= q < 2      q = r / h
+                      { 0                          q >= 2
+
+with sigma = 1 / (pi h^3) in 3D.  On a cubic lattice of spacing dx the discrete sum
+S = sum_b W(r_ab) dx^3 differs slightly from 1 (1.0008 at h = 1.2 dx); the solver divides
+sigma by S (``lattice_sum``) so that a particle with a full lattice neighbourhood has exactly
+rho = rho0 — the rest state the position correction drives towards — and likewise normalises
+the gradient and the viscous Laplacian by their lattice moments (``lattice_moments``).
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+from numba import njit
+
+INV_PI = 1.0 / math.pi
+
+
+@njit(inline="always", fastmath=True, cache=True)
+def w(r, h, sigma):
+    """Kernel value W(r) [1/m^3]; ``sigma`` = normalisation (1/(pi h^3), optionally / S)."""
+    q = r / h
+    if q < 1.0:
+        return sigma * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
+    if q < 2.0:
+        t = 2.0 - q
+        return sigma * 0.25 * t * t * t
+    return 0.0
+
+
+@njit(inline="always", fastmath=True, cache=True)
+def dw_over_r(r, h, sigma):
+    """(dW/dr) / r [1/m^5], so that grad_a W_ab = dw_over_r * (x_a - x_b).  Finite as r -> 0."""
+    q = r / h
+    if q < 1.0:
+        return sigma * (-3.0 + 2.25 * q) / (h * h)
+    if q < 2.0:
+        t = 2.0 - q
+        return -sigma * 0.75 * t * t / (h * r) if r > 0.0 else 0.0
+    return 0.0
+
+
+def sigma3d(h: float) -> float:
+    return INV_PI / h ** 3
+
+
+def lattice_sum(h_over_dx: float) -> float:
+    """S = sum over a full cubic lattice of W dx^3 (see :func:`lattice_moments`)."""
+    return lattice_moments(h_over_dx)[0]
+
+
+@lru_cache(maxsize=64)
+def lattice_moments(h_over_dx: float) -> tuple[float, float, float]:
+    """Moments of the kernel over a full cubic lattice, in units where dx = 1:
+
+    S = sum W dx^3                                 (1 for exact quadrature; density normalisation)
+    K = -sum (dW/dr / r) z^2 dx^3                 (1 for an exact gradient of a linear field)
+    L = -sum (dW/dr / r) r^2/(r^2 + eta^2) z^2 dx^3 (1 for an exact Morris Laplacian of z^2)
+
+    Dividing the kernel, its gradient and the viscous operator by S, K and L makes them exact on
+    the initial lattice (e.g. at h = 1.2 dx: S = 1.0008, K = 0.982, L = 0.973)."""
+    n = int(math.ceil(2 * h_over_dx)) + 1
+    g = np.arange(-n, n + 1, dtype=float)
+    X, Y, Z = np.meshgrid(g, g, g, indexing="ij")
+    r = np.sqrt(X ** 2 + Y ** 2 + Z ** 2)
+    hh = h_over_dx
+    q = r / hh
+    sig = INV_PI / hh ** 3
+    wq = sig * np.where(q < 1, 1 - 1.5 * q ** 2 + 0.75 * q ** 3, np.where(q < 2, 0.25 * (2 - q) ** 3, 0.0))
+    dw = sig * np.where(q < 1, (-3 * q + 2.25 * q * q) / hh, np.where(q < 2, -0.75 * (2 - q) ** 2 / hh, 0.0))
+    f = np.where(r > 0, dw / np.where(r > 0, r, 1.0), 0.0)
+    S = float(wq.sum())
+    K = float(-(f * Z ** 2).sum())
+    L = float(-(f * r ** 2 / (r ** 2 + 0.01 * hh * hh) * Z ** 2).sum())
+    return S, K, L
+
+
+@njit(inline="always", fastmath=True, cache=True)
+def pair_vector(xa, xb, a, b, box):
+    """x_a - x_b with the minimum-image convention on periodic axes (box[k] > 0 = period)."""
+    dx = xa[a, 0] - xb[b, 0]
+    dy = xa[a, 1] - xb[b, 1]
+    dz = xa[a, 2] - xb[b, 2]
+    if box[0] > 0.0:
+        dx -= box[0] * np.rint(dx / box[0])
+    if box[1] > 0.0:
+        dy -= box[1] * np.rint(dy / box[1])
+    if box[2] > 0.0:
+        dz -= box[2] * np.rint(dz / box[2])
+    return dx, dy, dz

@@ -1,0 +1,33 @@
+"""Summation density, the paper's eq. (1):  rho_a = sum_b m_b W_ab  (liquid and wall particles)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from ..kernels import pair_vector, w
+from ..state import LIQUID
+
+
+@njit(inline="always", fastmath=True, cache=True)
+def density_pair(m_b, r, h, sigma):
+    """Contribution m_b W(r_ab) of neighbour b to rho_a [kg/m^3] (eq. 1)."""
+    return m_b * w(r, h, sigma)
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def summation_density(x, m, phase, start, nbr, h, sigma, box, rho):
+    """rho_a = m_a W(0) + sum_b m_b W_ab for every liquid particle (eq. 1); others keep rho."""
+    n = x.shape[0]
+    r2max = 4.0 * h * h
+    for a in prange(n):
+        if phase[a] != LIQUID:
+            continue
+        s = density_pair(m[a], 0.0, h, sigma)
+        for k in range(start[a], start[a + 1]):
+            b = nbr[k]
+            dx, dy, dz = pair_vector(x, x, a, b, box)
+            r2 = dx * dx + dy * dy + dz * dz
+            if r2 < r2max:
+                s += density_pair(m[b], np.sqrt(r2), h, sigma)
+        rho[a] = s

@@ -1,0 +1,271 @@
+"""Particle-density uniformisation: the paper's position-correction step (Shigeta et al., §2).
+
+After the inertial move the summation density (eq. 1) is no longer uniform.  Positions are
+corrected iteratively by the pressure-gradient term of eq. (2) times dt^2, driven by pressure
+increments dp set from the density excess:
+
+    dr_a = -dt^2 sum_b m_b (dp_a / rho_a^2 + dp_b / rho_b^2) grad_a W_ab            (eq. 2, 1st term)
+
+until max |rho - rho0| / rho0 <= tolerance over the particles that are compressed or carry a
+pressure.  The increments add up to the physical pressure P (the total shift is -dt^2 grad P /
+rho: a projection step), which is what we output.  Free-surface particles, whose truncated
+support gives rho < rho0, are never pulled together: P >= 0 is enforced on the running sum, so
+an expanded particle only ever loses pressure it had.
+
+Wall particles do not move.  Their pressure is extrapolated from the liquid around them
+(Adami, Hu & Adams 2012, J. Comput. Phys. 231, 7057, eq. 27):
+
+    p_w = (sum_f p_f W_wf + rho0 g . sum_f (r_w - r_f) W_wf) / sum_f W_wf ,
+
+so a wall pushes back on a liquid particle with the pressure of the liquid nearby even where
+that particle itself sits at the free surface with P = 0 (the corner of a tank, say).
+
+The increment is a relaxed Jacobi step on the linearised density response
+
+    drho_a = -dt^2 dp_a D_a ,   D_a = (sum_b m_b grad W_ab) . G_a + (m_a / rho_a^2) sum_{b liquid} m_b |grad W_ab|^2,
+    G_a = sum_b m_b c_b grad W_ab ,  c_b = 1/rho_a^2 (+ 1/rho0^2 for a wall neighbour),
+
+so dp_a = omega (rho_a - rho0) / (dt^2 D_a).  Two registered variants:
+
+* ``particle-diagonal`` — D_a per particle, the diagonal of the pressure Poisson matrix as in
+  IISPH (Ihmsen et al. 2014, IEEE TVCG 20(3) 426, eq. 12), from the current neighbourhood;
+* ``uniform-diagonal`` — one D for all, that of a full lattice at rest: the PCISPH factor
+  (Solenthaler & Pajarola 2009, ACM TOG 28(3) 40, eq. 8); the paper's plain iteration with a
+  fixed stiffness is of this kind.
+
+Each step is incremental (Goda 1979, J. Comput. Phys. 30, 76; as IISPH/DFSPH warm-start): the
+predictor applies the previous step's pressure gradient together with the external forces, at
+the step's start positions, and the iteration only finds the pressure *increment*.  A steady
+pressure field (hydrostatics, a drop's Laplace pressure) then needs no sweep at all, and the
+velocity is not loaded with the noise of re-solving it from zero every step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from ..kernels import dw_over_r, pair_vector, w
+from ..state import LIQUID
+
+
+@njit(inline="always", fastmath=True, cache=True)
+def shift_coefficient(dp_a, rho_a, dp_b, rho_b):
+    """Pair factor (dp_a/rho_a^2 + dp_b/rho_b^2) of the pressure-gradient term of eq. (2)."""
+    return dp_a / (rho_a * rho_a) + dp_b / (rho_b * rho_b)
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def density_and_increment(x, m, phase, start, nbr, h, sigma, sigma_g, box, rho0, p, dt2, omega,
+                          particle_diagonal, d_uniform, rho, dp, err):
+    """Fused pass: summation density (eq. 1), convergence measure and Jacobi pressure increment.
+
+    err_a = |rho_a - rho0| / rho0 where the particle is compressed or pressurised, else 0.
+    ``sigma`` normalises W, ``sigma_g`` its gradient (kernels.lattice_moments).
+    For the diagonal, wall neighbours are taken to carry dp_a (their extrapolated increment
+    is dominated by the nearest liquid)."""
+    n = x.shape[0]
+    r2max = 4.0 * h * h
+    inv_rho0_2 = 1.0 / (rho0 * rho0)
+    for a in prange(n):
+        if phase[a] != LIQUID:
+            continue
+        rho_a = m[a] * w(0.0, h, sigma)
+        gx = 0.0   # sum_b m_b grad W_ab, all neighbours
+        gy = 0.0
+        gz = 0.0
+        wx = 0.0   # the same over wall (and solid) neighbours only
+        wy = 0.0
+        wz = 0.0
+        g2 = 0.0   # sum over liquid neighbours of m_b |grad W_ab|^2
+        for k in range(start[a], start[a + 1]):
+            b = nbr[k]
+            dx, dy, dz = pair_vector(x, x, a, b, box)
+            r2 = dx * dx + dy * dy + dz * dz
+            if r2 >= r2max:
+                continue
+            r = np.sqrt(r2)
+            mb = m[b]
+            rho_a += mb * w(r, h, sigma)
+            f = dw_over_r(r, h, sigma_g)
+            ex = mb * f * dx
+            ey = mb * f * dy
+            ez = mb * f * dz
+            gx += ex
+            gy += ey
+            gz += ez
+            if phase[b] == LIQUID:
+                g2 += f * f * r2 * mb
+            else:
+                wx += ex
+                wy += ey
+                wz += ez
+        rho[a] = rho_a
+        e = (rho_a - rho0) / rho0
+        if e <= 0.0 and p[a] <= 0.0:
+            err[a] = 0.0
+            dp[a] = 0.0
+            continue
+        err[a] = abs(e)
+        if particle_diagonal:
+            inv2 = 1.0 / (rho_a * rho_a)
+            d = (gx * (gx * inv2 + wx * inv_rho0_2) + gy * (gy * inv2 + wy * inv_rho0_2)
+                 + gz * (gz * inv2 + wz * inv_rho0_2) + m[a] * inv2 * g2)
+        else:
+            d = d_uniform
+        inc = omega * (rho_a - rho0) / (dt2 * d) if d > 0.0 else 0.0
+        if p[a] + inc < 0.0:   # P >= 0: no attraction from a truncated support
+            inc = -p[a]
+        dp[a] = inc
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def shift(x, m, phase, start, nbr, h, sigma_g, box, rho0, rho, dt2, dp, p, out):
+    """out_a = -dt^2 sum_b m_b (dp_a/rho_a^2 + dp_b/rho_b^2) grad_a W_ab ;  P_a += dp_a."""
+    n = x.shape[0]
+    r2max = 4.0 * h * h
+    for a in prange(n):
+        if phase[a] != LIQUID:
+            continue
+        sx = 0.0
+        sy = 0.0
+        sz = 0.0
+        dpa = dp[a]
+        rha = rho[a]
+        for k in range(start[a], start[a + 1]):
+            b = nbr[k]
+            dx, dy, dz = pair_vector(x, x, a, b, box)
+            r2 = dx * dx + dy * dy + dz * dz
+            if r2 >= r2max:
+                continue
+            c = shift_coefficient(dpa, rha, dp[b], rho[b] if phase[b] == LIQUID else rho0)
+            c *= m[b] * dw_over_r(np.sqrt(r2), h, sigma_g)
+            sx += c * dx
+            sy += c * dy
+            sz += c * dz
+        out[a, 0] = -dt2 * sx
+        out[a, 1] = -dt2 * sy
+        out[a, 2] = -dt2 * sz
+        p[a] += dpa
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def wall_increment(x, phase, start, nbr, h, sigma, box, rho0, g, with_gravity, dp, p):
+    """Extrapolated wall pressure increment (Adami et al. 2012, eq. 27) for wall particles with
+    liquid nearby; the body-force term enters once, with the warm-start pressure.  P_w += dp_w."""
+    n = x.shape[0]
+    r2max = 4.0 * h * h
+    for a in prange(n):
+        if phase[a] == LIQUID:
+            continue
+        num = 0.0
+        den = 0.0
+        for k in range(start[a], start[a + 1]):
+            b = nbr[k]
+            if phase[b] != LIQUID:
+                continue
+            dx, dy, dz = pair_vector(x, x, a, b, box)
+            r2 = dx * dx + dy * dy + dz * dz
+            if r2 >= r2max:
+                continue
+            wab = w(np.sqrt(r2), h, sigma)
+            num += dp[b] * wab
+            if with_gravity:
+                num += rho0 * (g[0] * dx + g[1] * dy + g[2] * dz) * wab
+            den += wab
+        dp[a] = num / den if den > 0.0 else 0.0
+        p[a] += dp[a]
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def apply_shift(x, phase, s):
+    for a in prange(x.shape[0]):
+        if phase[a] == LIQUID:
+            x[a, 0] += s[a, 0]
+            x[a, 1] += s[a, 1]
+            x[a, 2] += s[a, 2]
+
+
+@njit(cache=True)
+def _max_liquid(err, phase):
+    e = 0.0
+    for a in range(err.shape[0]):
+        if phase[a] == LIQUID and err[a] > e:
+            e = err[a]
+    return e
+
+
+@njit(cache=True)
+def correction_loop(x, m, phase, start, nbr, h, sigma, sigma_g, box, rho0, g, rho, p, dt, omega,
+                    particle_diagonal, d_uniform, tol, max_iter, warm_start, dp, err, work):
+    """The whole iteration, compiled (no Python inside the loop).
+
+    With ``warm_start`` the increments add to the pressure already in ``p`` (the previous step's
+    P, whose gradient the predictor has applied: see :func:`pressure_predictor`); otherwise P
+    starts from zero.  Returns (sweeps, max density error, converged).  On return ``rho`` is the summation
+    density at the corrected positions and ``p`` the pressure P."""
+    dt2 = dt * dt
+    sweeps = 0
+    if not warm_start:
+        p[:] = 0.0
+    emax = 0.0
+    while True:
+        density_and_increment(x, m, phase, start, nbr, h, sigma, sigma_g, box, rho0, p, dt2, omega,
+                              particle_diagonal, d_uniform, rho, dp, err)
+        emax = _max_liquid(err, phase)
+        if emax <= tol or sweeps >= max_iter:
+            break
+        wall_increment(x, phase, start, nbr, h, sigma, box, rho0, g, (not warm_start) and sweeps == 0, dp, p)
+        shift(x, m, phase, start, nbr, h, sigma_g, box, rho0, rho, dt2, dp, p, work)
+        apply_shift(x, phase, work)
+        sweeps += 1
+    return sweeps, emax, emax <= tol
+
+
+def pressure_predictor(x, v, m, phase, start, nbr, h, sigma, sigma_g, box, rho0, g, rho, p, dt, work, dp, pw):
+    """v += -dt sum_b m_b (P_a/rho_a^2 + P_b/rho_b^2) grad_a W_ab  with the previous step's P
+    (walls extrapolated, eq. 27 of Adami et al. 2012, clamped at >= 0), at the start positions."""
+    n = x.shape[0]
+    for a in range(n):
+        dp[a] = p[a] if phase[a] == LIQUID else 0.0
+        pw[a] = 0.0
+    wall_increment(x, phase, start, nbr, h, sigma, box, rho0, g, True, dp, pw)
+    for a in range(n):
+        if phase[a] != LIQUID:
+            if dp[a] < 0.0:
+                dp[a] = 0.0
+            p[a] = dp[a]
+    shift(x, m, phase, start, nbr, h, sigma_g, box, rho0, rho, dt, dp, pw, work)
+    for a in range(n):
+        if phase[a] == LIQUID:
+            for k in range(3):
+                v[a, k] += work[a, k]
+
+
+pressure_predictor = njit(cache=True)(pressure_predictor)
+
+
+def lattice_diagonal(h: float, dx: float, sigma_g: float, m: float, rho0: float) -> float:
+    """D of a particle in a full lattice at rest (PCISPH's delta^-1 up to dt^2):
+    (m / rho0^2) sum_b m |grad W_ab|^2 (the sum of grad W vanishes there)."""
+    n = int(np.ceil(2 * h / dx)) + 1
+    g = np.arange(-n, n + 1, dtype=float) * dx
+    X, Y, Z = np.meshgrid(g, g, g, indexing="ij")
+    r = np.sqrt(X ** 2 + Y ** 2 + Z ** 2).ravel()
+    r = r[(r > 0) & (r < 2 * h)]
+    q = r / h
+    dwdr = sigma_g * np.where(q < 1, (-3 * q + 2.25 * q * q) / h, -0.75 * (2 - q) ** 2 / h)
+    return float(m / rho0 ** 2 * np.sum(m * dwdr ** 2))
+
+
+# registry: method name -> whether the diagonal is per particle
+METHODS = {"particle-diagonal": True, "uniform-diagonal": False}
+
+
+def correct_positions(method: str, **kw):
+    """Run the registered variant ``method``; see :func:`correction_loop` for the arguments."""
+    try:
+        particle_diagonal = METHODS[method]
+    except KeyError:
+        raise ValueError(f"unknown position-correction method {method!r}; known: {sorted(METHODS)}") from None
+    return correction_loop(particle_diagonal=particle_diagonal, **kw)

@@ -1,0 +1,491 @@
+"""The run loop: neighbours -> dt -> step -> checks -> output, with checkpoints and resume.
+
+    for each step:
+        remove gates whose time has come
+        dt  = min of the limits (timestep.py), clipped to land on output times
+        rebuild neighbour lists (counting sort into cell order) if particles moved past the skin
+        advance one step (step.py)
+        check: finite fields, particles inside the domain and outside every wall
+        at each output interval: frame, diagnostics row, checkpoint
+
+Nothing is global: a :class:`Simulation` holds one run.  Every file is written to a temporary
+name and renamed.  A run that breaks restores the state from before the failing step, writes it
+as a checkpoint and a frame, and raises :class:`SimulationError` saying what, where and when.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import sys
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import analysis, geometry, neighbors, timestep
+from .config import Config, config_to_toml, load_case
+from .errors import CaseError, SimulationError
+from .io import checkpoint as ckpt
+from .io import vtk
+from .io.atomic import write_text
+from .io.diagnostics import Diagnostics, read_csv
+from .kernels import lattice_moments, sigma3d
+from .physics.density import summation_density
+from .physics.pressure_correction import lattice_diagonal
+from .state import LIQUID, SOLID, WALL, ParticleState
+from .step import Params, Workspace, advance
+
+CHECKPOINT = "checkpoint.h5"
+
+
+@dataclass
+class Result:
+    """What :func:`run` returns: the final state, the diagnostics columns, the summary."""
+
+    state: ParticleState
+    diagnostics: dict
+    summary: dict
+    out: Path | None
+    config: Config
+
+
+class Interrupted(Exception):
+    """SIGINT/SIGTERM during a run: a checkpoint was written; resume with ``--resume``."""
+
+    exit_code = 130
+
+
+def make_params(cfg: Config) -> Params:
+    h = cfg.h
+    S, K, L = lattice_moments(cfg.numerics.h_over_dx)
+    sigma, sigma_g, sigma_v = sigma3d(h) / S, sigma3d(h) / K, sigma3d(h) / L
+    m = cfg.fluid.density * cfg.numerics.dx ** 3
+    box = np.zeros(3)
+    if any(cfg.domain.periodic):
+        for k in range(3):
+            if cfg.domain.periodic[k]:
+                box[k] = cfg.domain.hi[k] - cfg.domain.lo[k]
+    return Params(h=h, sigma=sigma, sigma_g=sigma_g, sigma_v=sigma_v, rho0=cfg.fluid.density, gravity=np.asarray(cfg.physics.gravity, float),
+                  box=box, method=cfg.solver.method, tol=cfg.solver.density_tolerance,
+                  max_iter=cfg.solver.max_iterations, omega=cfg.solver.relaxation,
+                  warm_start=cfg.solver.warm_start,
+                  d_uniform=lattice_diagonal(h, cfg.numerics.dx, sigma_g, m, cfg.fluid.density))
+
+
+def hydrostatic_pressure(s: ParticleState, g: np.ndarray, rho0: float, dx: float) -> np.ndarray:
+    """rho0 |g| times the depth of each liquid particle below the top of its column
+    (columns of width dx across g; the top is the highest particle centre + dx/2)."""
+    p = np.zeros(s.n)
+    gmag = float(np.linalg.norm(g))
+    liq = np.flatnonzero(s.phase == LIQUID)
+    if gmag == 0 or liq.size == 0:
+        return p
+    up = -g / gmag
+    e1 = np.cross(up, [1.0, 0, 0] if abs(up[0]) < 0.9 else [0, 1.0, 0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(up, e1)
+    x = s.x[liq]
+    key = np.stack([np.floor(x @ e1 / dx), np.floor(x @ e2 / dx)], axis=1).astype(np.int64)
+    _, inv = np.unique(key, axis=0, return_inverse=True)
+    z = x @ up
+    top = np.full(inv.max() + 1, -np.inf)
+    np.maximum.at(top, inv.ravel(), z)
+    p[liq] = rho0 * gmag * (top[inv.ravel()] + 0.5 * dx - z)
+    return p
+
+
+class Simulation:
+    """One run: configuration, particles, neighbour lists, counters, output."""
+
+    def __init__(self, cfg: Config, out: Path | None, *, log=None):
+        self.cfg = cfg
+        self.out = Path(out) if out is not None else None
+        self.log = log or (lambda msg: None)
+        self.par = make_params(cfg)
+        self.walls = geometry.build_walls(cfg)
+        self.t = 0.0
+        self.step = 0
+        self.frame = 0
+        self.next_output = 0.0
+        self.pvd: list[tuple[float, str]] = []
+        self.stats = {"sweeps_total": 0, "steps_total": 0, "density_error_max": 0.0, "nonconverged_total": 0,
+                      "consecutive_nonconverged": 0, "wall_time": 0.0}
+        self._interval = {"sweeps": 0, "steps": 0, "sweeps_max": 0, "err_max": 0.0, "nonconv": 0}
+        self.nl = None
+        self.ws = None
+        self.grid_lo = self.grid_hi = None
+        self.diag = Diagnostics(self.out / "diagnostics.csv" if self.out else Path("/dev/null"))
+        self.dt_last = cfg.time.dt_max
+        self.lims: dict[str, float] = {k: math.inf for k in timestep.LIMITS}
+        self.lim_name = "max"
+        self._stop_signal = None
+        self.guard_count = 0
+
+    # -- set-up -------------------------------------------------------------------------
+    def initialise(self) -> None:
+        cfg = self.cfg
+        s = geometry.build_state(cfg, self.walls)
+        if cfg.solver.initial_pressure == "hydrostatic":
+            s.p = hydrostatic_pressure(s, self.par.gravity, cfg.fluid.density, cfg.numerics.dx)
+        self.state = s
+        self._set_domain()
+        self.mass0 = float(s.m[s.phase != WALL].sum())
+        self.rebuild()
+        summation_density(s.x, s.m, s.phase, self.nl.start, self.nl.nbr, self.par.h, self.par.sigma,
+                          self.par.box, s.rho)
+
+    def _set_domain(self) -> None:
+        d = self.cfg.domain
+        if d.lo is not None:
+            self.lo, self.hi = np.asarray(d.lo, float), np.asarray(d.hi, float)
+        else:
+            pad = 2 * self.par.h
+            self.lo = self.state.x.min(axis=0) - pad
+            self.hi = self.state.x.max(axis=0) + pad
+        outside = self._outside(self.state.x[self.state.phase == LIQUID])
+        if outside.any():
+            raise CaseError(f"{int(outside.sum())} liquid particles start outside the domain [domain.lo, domain.hi].")
+
+    def _outside(self, x: np.ndarray) -> np.ndarray:
+        per = np.asarray(self.cfg.domain.periodic)
+        out = (x < self.lo) | (x > self.hi)
+        out[:, per] = False
+        return out.any(axis=1)
+
+    # -- neighbours -----------------------------------------------------------------------
+    def rebuild(self) -> None:
+        s = self.state
+        per = self.cfg.domain.periodic
+        for k in range(3):
+            if per[k]:
+                s.x[:, k] = self.lo[k] + np.mod(s.x[:, k] - self.lo[k], self.hi[k] - self.lo[k])
+        radius = (2.0 + self.cfg.numerics.skin) * self.par.h
+        order, grid, cell_start = neighbors.sort_order(s.x, radius, self.lo, self.hi, per)
+        s.permute(order)
+        need = np.ones(s.n, np.bool_)   # walls too: their pressure is extrapolated from the liquid
+        self.nl = neighbors.build_lists(s.x, need, grid, cell_start, radius, per, self.par.box)
+        self.ws = Workspace.ensure(self.ws, s.n)
+
+    def _needs_rebuild(self, dt: float, vmax: float) -> bool:
+        disp = self.nl.max_displacement(self.state.x, self.par.box)
+        return 2.0 * (disp + 2.0 * vmax * dt) + 0.02 * self.par.h > self.cfg.numerics.skin * self.par.h
+
+    # -- time step -------------------------------------------------------------------------
+    def choose_dt(self) -> tuple[float, float]:
+        s = self.state
+        liq = s.phase == LIQUID
+        accel = float(np.linalg.norm(self.par.gravity))
+        self.lims = timestep.limits(self.cfg, self.par.h, s.v[liq], s.mu[liq], s.rho[liq], accel)
+        dt, self.lim_name = timestep.choose(self.lims)
+        vmax = float(np.sqrt(np.max(np.einsum("ij,ij->i", s.v[liq], s.v[liq])))) if liq.any() else 0.0
+        if dt < self.cfg.time.dt_min:
+            raise SimulationError(f"the time step collapsed to {dt:.3g} s (limit '{self.lim_name}', floor "
+                                  f"time.dt_min = {self.cfg.time.dt_min:g} s) at t = {self.t:.6g} s, step {self.step}; "
+                                  f"max |v| = {vmax:.3g} m/s.")
+        return dt, vmax
+
+    # -- checks (plain numpy, outside fastmath kernels, so NaN tests are not optimised away) --
+    def check(self) -> None:
+        s = self.state
+        liq = s.phase == LIQUID
+        for name in ("x", "v", "p", "rho"):
+            a = getattr(s, name)
+            bad = ~np.isfinite(a if a.ndim == 1 else a.sum(axis=1))
+            if bad.any():
+                self._fail(f"non-finite {name} (NaN or Inf)", np.flatnonzero(bad))
+        x = s.x[liq]
+        idx = np.flatnonzero(liq)
+        out = self._outside(x)
+        if out.any():
+            self._fail("particle left the domain", idx[out])
+        for i, w in enumerate(self.walls):
+            inside = w.inside(x, self.t)
+            if inside.any():
+                self._fail(f"liquid particle crossed into wall[{i}]", idx[inside])
+
+    def _guard(self, s: ParticleState) -> None:
+        liq = np.flatnonzero(s.phase == LIQUID)
+        x = s.x[liq]
+        moved = sum(w.push_out(x, self.t) for w in self.walls)
+        if moved:
+            s.x[liq] = x
+            self.guard_count += moved
+
+    def _fail(self, what: str, which: np.ndarray) -> None:
+        a = int(which[0])
+        s = self.state
+        raise SimulationError(f"{what} at t = {self.t:.6g} s, step {self.step}: particle id {int(s.id[a])} at "
+                              f"x = ({s.x[a, 0]:.6g}, {s.x[a, 1]:.6g}, {s.x[a, 2]:.6g}) m, |v| = "
+                              f"{float(np.linalg.norm(s.v[a])):.3g} m/s ({which.size} particles affected).")
+
+    # -- one step ---------------------------------------------------------------------------
+    def release_gates(self) -> None:
+        s = self.state
+        gone = (s.phase == WALL) & (s.release <= self.t)
+        if gone.any():
+            s.keep(~gone)
+            self.log(f"t = {self.t:.4g} s: gate removed ({int(gone.sum())} wall particles)")
+            self.rebuild()
+
+    def do_step(self, end_time: float) -> None:
+        dt, vmax = self.choose_dt()
+        target = min(self.next_output, end_time)
+        if self.t + dt >= target - 1e-12 * max(1.0, target):
+            dt = target - self.t
+        elif self.t + 2 * dt > target:  # split the remainder evenly, no sliver steps
+            dt = 0.5 * (target - self.t)
+        if self._needs_rebuild(dt, vmax):
+            self.rebuild()
+        s = self.state
+        backup = (s.x.copy(), s.v.copy(), s.p.copy(), s.rho.copy())
+        info = advance(s, self.nl, self.par, dt, self.ws, guard=self._guard if self.walls else None)
+        try:
+            self.check()
+        except SimulationError:
+            s.x, s.v, s.p, s.rho = backup
+            raise
+        self.t += dt
+        self.step += 1
+        self.dt_last = dt
+        st, iv = self.stats, self._interval
+        st["sweeps_total"] += info.sweeps
+        st["steps_total"] += 1
+        iv["sweeps"] += info.sweeps
+        iv["steps"] += 1
+        iv["sweeps_max"] = max(iv["sweeps_max"], info.sweeps)
+        iv["err_max"] = max(iv["err_max"], info.density_error)
+        if info.converged:
+            st["density_error_max"] = max(st["density_error_max"], info.density_error)
+            st["consecutive_nonconverged"] = 0
+        else:
+            iv["nonconv"] += 1
+            st["nonconverged_total"] += 1
+            st["consecutive_nonconverged"] += 1
+            if st["consecutive_nonconverged"] == 1:
+                self.log(f"warning: position correction did not reach {self.par.tol:g} within "
+                         f"{self.par.max_iter} sweeps at t = {self.t:.6g} s (error {info.density_error:.3g})")
+            if st["consecutive_nonconverged"] >= self.cfg.solver.max_nonconverged_steps:
+                raise SimulationError(
+                    f"the position correction did not converge for {st['consecutive_nonconverged']} steps in a row "
+                    f"(density error {info.density_error:.3g} > solver.density_tolerance = {self.par.tol:g} after "
+                    f"{self.par.max_iter} sweeps) at t = {self.t:.6g} s, step {self.step}.")
+        self.last_info = info
+
+    # -- output -----------------------------------------------------------------------------
+    def point_data(self, sel: np.ndarray) -> dict[str, np.ndarray]:
+        s = self.state
+        return {"Velocity": s.v[sel], "Pressure": s.p[sel], "Density": s.rho[sel], "Temperature": s.T[sel],
+                "Phase": s.phase[sel].astype(np.int32), "Id": s.id[sel], "Tag": s.tag[sel]}
+
+    def diag_row(self) -> dict:
+        s = self.state
+        liq = s.phase == LIQUID
+        v = s.v[liq]
+        mv = s.m[liq, None] * v
+        iv = self._interval
+        return {
+            "time": self.t, "dt": self.dt_last, "iterations": iv["sweeps_max"],
+            "density_error_max": iv["err_max"],
+            "kinetic_energy": float(0.5 * np.sum(s.m[liq] * np.einsum("ij,ij->i", v, v))),
+            "momentum_x": float(mv[:, 0].sum()), "momentum_y": float(mv[:, 1].sum()), "momentum_z": float(mv[:, 2].sum()),
+            "n_liquid": int(liq.sum()), "n_solid": int((s.phase == SOLID).sum()), "n_wall": int((s.phase == WALL).sum()),
+            "step": self.step, "iterations_mean": iv["sweeps"] / iv["steps"] if iv["steps"] else 0.0,
+            "iterations_max": iv["sweeps_max"], "nonconverged_steps": iv["nonconv"], "dt_limit": self.lim_name,
+            **{f"dt_{k}": float(self.lims[k]) for k in ("cfl", "force", "viscous", "capillary", "thermal")},
+            "velocity_max": float(np.sqrt(np.max(np.einsum("ij,ij->i", v, v)))) if v.size else 0.0,
+            "pressure_max": float(s.p[liq].max()) if liq.any() else 0.0,
+            "mass": float(s.m[s.phase != WALL].sum()), "wall_time": self.stats["wall_time"],
+        }
+
+    def write_output(self, final: bool = False) -> None:
+        if self.out is None:
+            self.diag.add(self.diag_row())
+            self._reset_interval()
+            return
+        s = self.state
+        if self.cfg.output.frames:
+            sel = np.ones(s.n, bool) if self.cfg.output.include_walls else s.phase != WALL
+            sel = np.flatnonzero(sel)
+            sel = sel[np.argsort(s.id[sel], kind="stable")]
+            name = f"frames/frame_{self.frame:05d}.vtu"
+            vtk.write_vtu(self.out / name, s.x[sel], self.point_data(sel))
+            self.pvd.append((self.t, name))
+            vtk.write_pvd(self.out / "particles.pvd", self.pvd)
+        self.frame += 1
+        self.diag.add(self.diag_row())
+        self.diag.write()
+        self._reset_interval()
+        if self.cfg.output.checkpoint or final:
+            self.write_checkpoint()
+
+    def _reset_interval(self) -> None:
+        self._interval = {"sweeps": 0, "steps": 0, "sweeps_max": 0, "err_max": 0.0, "nonconv": 0}
+
+    def write_checkpoint(self) -> None:
+        meta = {"time": self.t, "step": self.step, "frame": self.frame, "next_output": self.next_output,
+                "pvd": json.dumps(self.pvd), "stats": json.dumps(self.stats), "mass0": self.mass0,
+                "dt_last": self.dt_last}
+        ckpt.write(self.out / CHECKPOINT, self.state, meta)
+
+    def restore(self) -> None:
+        s, meta = ckpt.read(self.out / CHECKPOINT)
+        self.state = s
+        self.t, self.step, self.frame = float(meta["time"]), int(meta["step"]), int(meta["frame"])
+        self.next_output = float(meta["next_output"])
+        self.pvd = [tuple(e) for e in json.loads(meta["pvd"])]
+        self.stats.update(json.loads(meta["stats"]))
+        self.mass0 = float(meta["mass0"])
+        self.dt_last = float(meta["dt_last"])
+        self._set_domain()
+        self.diag.load_until(self.t)
+        self.rebuild()
+
+    def summary(self, status: str) -> dict:
+        s = self.state
+        st = self.stats
+        liq = s.phase == LIQUID
+        mass = float(s.m[s.phase != WALL].sum())
+        out = {
+            "case": self.cfg.case.name, "status": status, "time": self.t, "steps": self.step,
+            "n_particles": int(s.n), "n_liquid": int(liq.sum()), "n_solid": int((s.phase == SOLID).sum()),
+            "n_wall": int((s.phase == WALL).sum()),
+            "iterations_mean": st["sweeps_total"] / st["steps_total"] if st["steps_total"] else 0.0,
+            "density_error_max": st["density_error_max"], "nonconverged_steps": st["nonconverged_total"],
+            "mass_change": (mass - self.mass0) / self.mass0, "wall_time_s": st["wall_time"],
+            "particle_steps_per_s": (st["steps_total"] * int((s.phase != WALL).sum()) / st["wall_time"])
+            if st["wall_time"] > 0 else 0.0,
+        }
+        out.update(analysis.analyse(self.cfg, s, self.t))
+        return out
+
+    # -- the loop -------------------------------------------------------------------------
+    def run(self, end_time: float, progress=None) -> dict:
+        interval = self.cfg.case.output_interval
+        if self.step == 0 and self.frame == 0:
+            self.next_output = 0.0
+            self.write_output()
+            self.next_output = interval
+        old = self._install_signals()
+        t_wall = _time.perf_counter()
+        status = "completed"
+        try:
+            while self.t < end_time * (1 - 1e-12):
+                self.release_gates()
+                t0 = _time.perf_counter()
+                try:
+                    self.do_step(end_time)
+                finally:
+                    self.stats["wall_time"] += _time.perf_counter() - t0
+                if self.t >= self.next_output * (1 - 1e-12) or self.t >= end_time * (1 - 1e-12):
+                    self.write_output()
+                    while self.next_output <= self.t * (1 + 1e-12):
+                        self.next_output += interval
+                if progress is not None:
+                    progress(self)
+                if self._stop_signal is not None:
+                    raise Interrupted(self._stop_signal)
+        except SimulationError:
+            status = "failed"
+            if self.out is not None:
+                self.write_output(final=True)
+                write_text(self.out / "summary.json", json.dumps(self.summary(status), indent=2) + "\n")
+            raise
+        except (Interrupted, KeyboardInterrupt) as exc:
+            if self.out is not None:
+                self.diag.write()
+                self.write_checkpoint()
+            raise Interrupted(str(exc) or "SIGINT") from None
+        finally:
+            self._restore_signals(old)
+        summary = self.summary(status)
+        summary["wall_time_total_s"] = _time.perf_counter() - t_wall
+        if self.out is not None:
+            write_text(self.out / "summary.json", json.dumps(summary, indent=2) + "\n")
+        return summary
+
+    def _install_signals(self):
+        if not _main_thread():
+            return None
+
+        def handler(signum, frame):
+            self._stop_signal = signal.Signals(signum).name
+
+        return {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    @staticmethod
+    def _restore_signals(old):
+        if old:
+            for sig, h in old.items():
+                signal.signal(sig, h)
+
+
+def _main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
+def _prepare_out(out: Path, force: bool) -> None:
+    if out.exists() and not out.is_dir():
+        raise CaseError(f"output path {str(out)!r} exists and is not a directory.")
+    if out.exists() and any(out.iterdir()) and not force:
+        raise CaseError(f"output directory {str(out)!r} is not empty; use --force to overwrite it or "
+                        f"--resume to continue the run in it.")
+    if out.exists() and force:
+        for name in ("frames",):
+            d = out / name
+            if d.is_dir():
+                for f in d.iterdir():
+                    f.unlink()
+        for f in ("particles.pvd", "diagnostics.csv", "summary.json", CHECKPOINT, "config.toml"):
+            (out / f).unlink(missing_ok=True)
+    (out / "frames").mkdir(parents=True, exist_ok=True)
+
+
+def run(case, out=None, *, end_time: float | None = None, overrides=None, force: bool = False,
+        progress=None, log=None) -> Result:
+    """Run a case (name, TOML path or :class:`Config`) and return the final state and diagnostics.
+
+    ``out`` = directory for the SPEC §3 files (None: nothing written, diagnostics kept in memory)."""
+    cfg = case if isinstance(case, Config) else load_case(case, overrides)
+    if end_time is not None:
+        if not end_time > 0:
+            raise CaseError(f"--end-time must be positive (got {end_time!r}).")
+        cfg = cfg.model_copy(update={"case": cfg.case.model_copy(update={"end_time": float(end_time)})})
+    outp = Path(out) if out is not None else None
+    if outp is not None:
+        _prepare_out(outp, force)
+        write_text(outp / "config.toml", config_to_toml(cfg))
+    sim = Simulation(cfg, outp, log=log)
+    sim.initialise()
+    summary = sim.run(cfg.case.end_time, progress)
+    return Result(sim.state, _diag_columns(sim), summary, outp, cfg)
+
+
+def resume(out, *, end_time: float | None = None, progress=None, log=None) -> Result:
+    """Continue the run in ``out`` from its checkpoint (to its end time, or ``end_time``)."""
+    outp = Path(out)
+    if not (outp / CHECKPOINT).exists() or not (outp / "config.toml").exists():
+        raise CaseError(f"{str(outp)!r} holds no run to resume (needs config.toml and {CHECKPOINT}).")
+    cfg = load_case(outp / "config.toml")
+    if end_time is not None:
+        cfg = cfg.model_copy(update={"case": cfg.case.model_copy(update={"end_time": float(end_time)})})
+        write_text(outp / "config.toml", config_to_toml(cfg))
+    sim = Simulation(cfg, outp, log=log)
+    sim.restore()
+    summary = sim.run(cfg.case.end_time, progress)
+    return Result(sim.state, _diag_columns(sim), summary, outp, cfg)
+
+
+def _diag_columns(sim: Simulation) -> dict:
+    if sim.out is not None and (sim.out / "diagnostics.csv").exists():
+        return read_csv(sim.out / "diagnostics.csv")
+    rows = sim.diag.rows
+    return {k: [r.get(k) for r in rows] for k in sim.diag.columns}
+
+
+def is_tty() -> bool:
+    return sys.stderr.isatty()

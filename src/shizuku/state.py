@@ -1,0 +1,67 @@
+"""Particle arrays.  One flat set holds liquid, solid and wall particles; ``phase`` says which.
+
+Per-particle material properties (viscosity, temperature, ...) are arrays so that mixtures,
+phase change and temperature-dependent properties need no change of layout.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+LIQUID = np.int8(0)
+SOLID = np.int8(1)
+WALL = np.int8(2)
+PHASE_NAMES = {"liquid": int(LIQUID), "solid": int(SOLID), "wall": int(WALL)}
+
+
+@dataclass
+class ParticleState:
+    x: np.ndarray          # (N, 3) position [m]
+    v: np.ndarray          # (N, 3) velocity [m/s]
+    m: np.ndarray          # (N,) mass [kg]
+    rho: np.ndarray        # (N,) summation density [kg/m^3]
+    p: np.ndarray          # (N,) pressure P, sum of the correction's increments [Pa]
+    mu: np.ndarray         # (N,) dynamic viscosity [Pa s]
+    T: np.ndarray          # (N,) temperature [degC]
+    phase: np.ndarray      # (N,) int8: LIQUID, SOLID or WALL
+    id: np.ndarray         # (N,) int64 permanent particle number
+    tag: np.ndarray        # (N,) int32 body of origin / colouring
+    release: np.ndarray    # (N,) time at which a wall particle is removed (gates) [s]; inf = never
+
+    @property
+    def n(self) -> int:
+        return self.x.shape[0]
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    def permute(self, order: np.ndarray) -> None:
+        """Reorder every per-particle array (cell-order storage after a counting sort)."""
+        for name, a in self.arrays().items():
+            setattr(self, name, np.ascontiguousarray(a[order]))
+
+    def keep(self, mask: np.ndarray) -> None:
+        for name, a in self.arrays().items():
+            setattr(self, name, np.ascontiguousarray(a[mask]))
+
+    @property
+    def liquid(self) -> np.ndarray:
+        return self.phase == LIQUID
+
+    @classmethod
+    def concatenate(cls, parts: list["ParticleState"]) -> "ParticleState":
+        return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(cls)})
+
+    @classmethod
+    def block(cls, x: np.ndarray, *, phase, m, rho, mu, T, tag=0, v=None, release=np.inf) -> "ParticleState":
+        n = x.shape[0]
+        full = lambda val, dt=np.float64: np.full(n, val, dtype=dt)  # noqa: E731
+        return cls(
+            x=np.ascontiguousarray(x, dtype=np.float64),
+            v=np.zeros((n, 3)) if v is None else np.tile(np.asarray(v, float), (n, 1)),
+            m=full(m), rho=full(rho), p=full(0.0), mu=full(mu), T=full(T),
+            phase=full(phase, np.int8), id=np.zeros(n, np.int64), tag=full(tag, np.int32),
+            release=full(release),
+        )

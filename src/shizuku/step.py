@@ -1,0 +1,98 @@
+"""The time step — the only place that orders the physics (SPEC §1, the paper's §2).
+
+    1. external forces and inertial move     v* = v + dt (F/rho - grad P_old/rho) ; r* = r + dt v*
+                                             (eq. 2, 3rd term; P_old: incremental projection)
+    2. viscous term at r*                    v** = v* + dt a_visc ; r** = r* + dt^2 a_visc (eq. 2, 2nd term)
+    3. position correction                   iterate  rho (eq. 1) -> dp -> dr (eq. 2, 1st term)
+                                             until the density is uniform; P = P_old + sum of dp
+    4. velocity update                       v = v** + (r_corrected - r**) / dt
+
+Later terms (surface tension, heat conduction, phase change) enter here, in this order: surface
+tension as an external force in 1, heat and phase change after 4.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+from .physics import body_forces, pressure_correction, viscosity
+from .state import LIQUID, ParticleState
+
+
+@dataclass
+class Params:
+    """Constants of a run, derived once from the configuration."""
+
+    h: float
+    sigma: float            # kernel normalisation 1/(pi h^3 S)
+    sigma_g: float          # gradient normalisation 1/(pi h^3 K)
+    sigma_v: float          # viscous-operator normalisation 1/(pi h^3 L)
+    rho0: float
+    gravity: np.ndarray     # (3,) [m/s^2]
+    box: np.ndarray         # (3,) period per axis, 0 = not periodic [m]
+    method: str
+    tol: float
+    max_iter: int
+    omega: float
+    warm_start: bool
+    d_uniform: float
+
+
+@dataclass
+class StepInfo:
+    sweeps: int
+    density_error: float
+    converged: bool
+
+
+class Workspace:
+    """Work arrays reused from step to step (reallocated only when N changes)."""
+
+    def __init__(self, n: int):
+        self.n = n
+        self.x_pred = np.zeros((n, 3))
+        self.vec = np.zeros((n, 3))
+        self.dp = np.zeros(n)
+        self.err = np.zeros(n)
+
+    @classmethod
+    def ensure(cls, ws: "Workspace | None", n: int) -> "Workspace":
+        return ws if ws is not None and ws.n == n else cls(n)
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def _velocity_update(v, x, x_pred, phase, dt):
+    for a in prange(x.shape[0]):
+        if phase[a] == LIQUID:
+            for k in range(3):
+                v[a, k] += (x[a, k] - x_pred[a, k]) / dt
+
+
+def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=None) -> StepInfo:
+    """Advance the state by one step of length dt (in place).
+
+    ``guard(x_liquid_view_indices)``: optional non-penetration guard applied to the corrected
+    positions before the velocity update (walls push back particles that entered them)."""
+    start, nbr = nl.start, nl.nbr
+    # 1. external forces (and, incremental scheme, the previous step's pressure gradient), then the
+    #    inertial move
+    if par.warm_start:
+        pressure_correction.pressure_predictor(s.x, s.v, s.m, s.phase, start, nbr, par.h, par.sigma, par.sigma_g,
+                                               par.box, par.rho0, par.gravity, s.rho, s.p, dt, ws.vec, ws.dp, ws.err)
+    body_forces.inertial_move(s.x, s.v, s.phase, par.gravity, dt)
+    # 2. viscous term, at the moved positions r*
+    viscosity.apply_viscosity(s.x, s.v, s.m, s.rho, s.mu, s.phase, start, nbr, par.h, par.sigma_v, par.box, dt, ws.vec)
+    # 3. position correction until the density is uniform; P accumulates in s.p
+    ws.x_pred[:] = s.x
+    sweeps, err, ok = pressure_correction.correct_positions(
+        par.method, x=s.x, m=s.m, phase=s.phase, start=start, nbr=nbr, h=par.h, sigma=par.sigma,
+        sigma_g=par.sigma_g, box=par.box, rho0=par.rho0, g=par.gravity, rho=s.rho, p=s.p, dt=dt, omega=par.omega, d_uniform=par.d_uniform,
+        tol=par.tol, max_iter=par.max_iter, warm_start=par.warm_start, dp=ws.dp, err=ws.err, work=ws.vec)
+    if guard is not None:
+        guard(s)
+    # 4. velocity from the corrected positions
+    _velocity_update(s.v, s.x, ws.x_pred, s.phase, dt)
+    return StepInfo(int(sweeps), float(err), bool(ok))
