@@ -55,6 +55,7 @@ class Workspace:
         self.n = n
         self.x_pred = np.zeros((n, 3))
         self.vec = np.zeros((n, 3))
+        self.vg = np.zeros((n, 3))
         self.dp = np.zeros(n)
         self.err = np.zeros(n)
 
@@ -84,7 +85,9 @@ def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=N
                                                par.box, par.rho0, par.gravity, s.rho, s.p, dt, ws.vec, ws.dp, ws.err)
     body_forces.inertial_move(s.x, s.v, s.phase, par.gravity, dt)
     # 2. viscous term, at the moved positions r*
-    viscosity.apply_viscosity(s.x, s.v, s.m, s.rho, s.mu, s.phase, start, nbr, par.h, par.sigma_v, par.box, dt, ws.vec)
+    viscosity.wall_ghost_velocity(s.x, s.v, s.phase, start, nbr, par.h, par.sigma, par.box, ws.vg)
+    viscosity.apply_viscosity(s.x, s.v, s.m, s.rho, s.mu, s.phase, start, nbr, par.h, par.sigma_v, par.box, dt,
+                              ws.vec, ws.vg)
     # 3. position correction until the density is uniform; P accumulates in s.p
     ws.x_pred[:] = s.x
     sweeps, err, ok = pressure_correction.correct_positions(

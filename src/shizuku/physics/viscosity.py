@@ -2,15 +2,17 @@
 
     dv_a/dt = sum_b m_b (mu_a + mu_b) v_ab (r_ab . grad_a W_ab) / (rho_a rho_b (|r_ab|^2 + eta^2)),
 
-eta^2 = 0.01 h^2 keeps it finite.  Wall particles are at rest and carry the liquid's viscosity,
-which gives no-slip.  Applied right after the inertial move, at r* (paper §2)."""
+eta^2 = 0.01 h^2 keeps it finite.  Walls are at rest; for no-slip each wall particle carries the
+ghost velocity v_w = -sum_f v_f W_wf / sum_f W_wf (Adami, Hu & Adams 2012, J. Comput. Phys. 231,
+7057, eq. 23 with v_wall = 0), which puts the zero-velocity plane on the wall surface instead of
+somewhere inside the wall layers.  Applied right after the inertial move, at r* (paper §2)."""
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit, prange
 
-from ..kernels import dw_over_r, pair_vector
+from ..kernels import dw_over_r, pair_vector, w
 from ..state import LIQUID
 
 
@@ -21,11 +23,46 @@ def viscous_pair(m_b, mu_a, mu_b, rho_a, rho_b, r2, f, h):
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def apply_viscosity(x, v, m, rho, mu, phase, start, nbr, h, sigma, box, dt, acc):
+def wall_ghost_velocity(x, v, phase, start, nbr, h, sigma, box, vg):
+    """vg_w = -sum_f v_f W_wf / sum_f W_wf for wall particles (Adami et al. 2012, eq. 23)."""
+    r2max = 4.0 * h * h
+    for a in prange(x.shape[0]):
+        if phase[a] == LIQUID:
+            continue
+        sx = 0.0
+        sy = 0.0
+        sz = 0.0
+        den = 0.0
+        for k in range(start[a], start[a + 1]):
+            b = nbr[k]
+            if phase[b] != LIQUID:
+                continue
+            dx, dy, dz = pair_vector(x, x, a, b, box)
+            r2 = dx * dx + dy * dy + dz * dz
+            if r2 >= r2max:
+                continue
+            wab = w(np.sqrt(r2), h, sigma)
+            sx += v[b, 0] * wab
+            sy += v[b, 1] * wab
+            sz += v[b, 2] * wab
+            den += wab
+        if den > 0.0:
+            vg[a, 0] = -sx / den
+            vg[a, 1] = -sy / den
+            vg[a, 2] = -sz / den
+        else:
+            vg[a, 0] = 0.0
+            vg[a, 1] = 0.0
+            vg[a, 2] = 0.0
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def apply_viscosity(x, v, m, rho, mu, phase, start, nbr, h, sigma, box, dt, acc, vg):
     """v += dt a_visc and r += dt^2 a_visc (the move then equals r + dt v) for liquid particles.
 
     Accelerations are computed from the velocities before any update (Jacobi) into the work
-    array ``acc`` (N, 3), then applied."""
+    array ``acc`` (N, 3), then applied.  ``vg`` holds the walls' ghost velocities
+    (:func:`wall_ghost_velocity`); liquid rows of it are ignored."""
     n = x.shape[0]
     r2max = 4.0 * h * h
     for a in prange(n):
@@ -41,9 +78,14 @@ def apply_viscosity(x, v, m, rho, mu, phase, start, nbr, h, sigma, box, dt, acc)
             if r2 >= r2max:
                 continue
             c = viscous_pair(m[b], mu[a], mu[b], rho[a], rho[b], r2, dw_over_r(np.sqrt(r2), h, sigma), h)
-            ax += c * (v[a, 0] - v[b, 0])
-            ay += c * (v[a, 1] - v[b, 1])
-            az += c * (v[a, 2] - v[b, 2])
+            if phase[b] == LIQUID:
+                ax += c * (v[a, 0] - v[b, 0])
+                ay += c * (v[a, 1] - v[b, 1])
+                az += c * (v[a, 2] - v[b, 2])
+            else:
+                ax += c * (v[a, 0] - vg[b, 0])
+                ay += c * (v[a, 1] - vg[b, 1])
+                az += c * (v[a, 2] - vg[b, 2])
         acc[a, 0] = ax
         acc[a, 1] = ay
         acc[a, 2] = az
