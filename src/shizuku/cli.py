@@ -136,3 +136,7 @@ def run_cmd(case, out, end_time, overrides, resume_dir, force, quiet):
         sys.exit(130)
     except ShizukuError as exc:
         _fail(exc)
+
+
+if __name__ == "__main__":
+    main()

@@ -165,7 +165,13 @@ class Simulation:
         radius = (2.0 + self.cfg.numerics.skin) * self.par.h
         order, grid, cell_start = neighbors.sort_order(s.x, radius, self.lo, self.hi, per)
         s.permute(order)
-        need = np.ones(s.n, np.bool_)   # walls too: their pressure is extrapolated from the liquid
+        # lists for liquid/solid particles, then also for the wall particles next to them (their
+        # pressure and ghost velocity are extrapolated from the liquid); far walls need none
+        need = s.phase != WALL
+        nl = neighbors.build_lists(s.x, need, grid, cell_start, radius, per, self.par.box)
+        near = np.zeros(s.n, np.bool_)
+        near[nl.nbr] = True
+        need |= near & (s.phase == WALL)
         self.nl = neighbors.build_lists(s.x, need, grid, cell_start, radius, per, self.par.box)
         self.ws = Workspace.ensure(self.ws, s.n)
 

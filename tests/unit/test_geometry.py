@@ -1,0 +1,69 @@
+import numpy as np
+
+from shizuku import geometry
+from shizuku.config import config_from_tree
+from shizuku.state import LIQUID, WALL
+
+
+def test_droplet_has_4224_particles():
+    assert geometry.lattice_sphere((0, 0, 0), 1.0e-3, 1.0e-4).shape[0] == 4224
+
+
+def test_box_lattice_is_cell_centred():
+    p = geometry.lattice_box((0, 0, 0), (1.0, 0.5, 0.25), 0.25)
+    assert p.shape == (4 * 2 * 1, 3)
+    assert np.isclose(p.min(), 0.125) and np.isclose(p[:, 0].max(), 0.875)
+
+
+def _tank(**wall):
+    return config_from_tree({
+        "numerics": {"dx": 1e-3},
+        "body": [{"shape": "box", "lo": [0, 0, 0], "hi": [0.004, 0.004, 0.004]}],
+        "wall": [{"shape": "box", "lo": [0, 0, 0], "hi": [0.004, 0.004, 0.006], **wall}],
+    }, "t")
+
+
+def test_wall_layers_fill_kernel_support():
+    cfg = _tank(open=["+z"])
+    s = geometry.build_state(cfg, geometry.build_walls(cfg))
+    wall = s.x[s.phase == WALL]
+    assert cfg.wall_layers == 3 and np.isclose(wall[:, 2].min(), -2.5e-3)
+    assert wall[:, 2].max() < 0.006          # open top: no lid
+    # wall lattice continues the liquid lattice: spacing is dx everywhere
+    assert np.allclose(np.round(s.x / 5e-4) % 2, 1)
+
+
+def test_gate_particles_are_released():
+    cfg = _tank(open=["+z"], gate="+x", gate_open_time=0.1)
+    s = geometry.build_state(cfg, geometry.build_walls(cfg))
+    g = np.isfinite(s.release)
+    assert g.any() and np.all(s.x[g, 0] > 0.004) and np.all(s.release[g] == 0.1)
+    # floor beneath the gate stays
+    assert np.any((s.x[:, 0] > 0.004) & (s.x[:, 2] < 0) & ~g & (s.phase == WALL))
+
+
+def test_inclined_plane_surface_and_inside():
+    cfg = config_from_tree({
+        "numerics": {"dx": 1e-3},
+        "body": [{"shape": "box", "lo": [0, -0.002, 0.001], "hi": [0.004, 0.002, 0.005]}],
+        "wall": [{"shape": "plane", "origin": [0, 0, 0], "angle_deg": 19.5, "length": 0.02, "width": 0.01}],
+    }, "t")
+    walls = geometry.build_walls(cfg)
+    pts, _ = walls[0].particles()
+    n = (pts - walls[0].origin) @ walls[0].normal
+    assert np.allclose(np.unique(np.round(n / 5e-4)), [-5, -3, -1])
+    assert walls[0].inside(np.array([[0.01, 0, -0.01 * np.tan(np.radians(19.5)) - 1e-4]]), 0.0)[0]
+
+
+def test_overlapping_wall_is_an_error():
+    import pytest
+
+    from shizuku.errors import CaseError
+
+    cfg = config_from_tree({
+        "numerics": {"dx": 1e-3},
+        "body": [{"shape": "box", "lo": [-0.002, 0, 0], "hi": [0.004, 0.004, 0.004]}],
+        "wall": [{"shape": "box", "lo": [0, 0, 0], "hi": [0.004, 0.004, 0.006], "open": ["+z"]}],
+    }, "t")
+    with pytest.raises(CaseError, match="overlaps the liquid"):
+        geometry.build_state(cfg, geometry.build_walls(cfg))

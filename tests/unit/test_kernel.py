@@ -1,0 +1,69 @@
+"""Kernel normalisation and gradients on a full lattice (SPEC §4: 1e-3)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from shizuku.kernels import dw_over_r, lattice_moments, lattice_sum, sigma3d, w
+
+
+def _lattice_offsets(hf):
+    n = int(math.ceil(2 * hf)) + 1
+    g = np.arange(-n, n + 1, dtype=float)
+    X, Y, Z = np.meshgrid(g, g, g, indexing="ij")
+    return np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])
+
+
+@pytest.mark.parametrize("hf", [1.2, 1.5, 2.0])
+def test_raw_normalisation_and_zero_gradient_sum(hf):
+    h = hf  # dx = 1
+    d = _lattice_offsets(hf)
+    r = np.linalg.norm(d, axis=1)
+    ws = np.array([w(ri, h, sigma3d(h)) for ri in r])
+    assert np.all(ws >= 0)
+    assert abs(ws.sum() - 1.0) < 2e-3          # raw M4 quadrature on the lattice
+    f = np.array([dw_over_r(ri, h, sigma3d(h)) for ri in r])
+    grad_sum = (f[:, None] * (-d)).sum(axis=0)  # sum_b grad_a W_ab with x_a - x_b = -d
+    assert np.all(np.abs(grad_sum) < 1e-12)
+
+
+def test_default_h_within_spec_tolerance():
+    assert abs(lattice_sum(1.2) - 1.0) < 1e-3   # SPEC §4 target 1e-3 at the default h = 1.2 dx
+
+
+def test_normalised_density_is_exact_on_lattice():
+    hf = 1.2
+    S, K, L = lattice_moments(hf)
+    d = _lattice_offsets(hf)
+    r = np.linalg.norm(d, axis=1)
+    sig = sigma3d(hf) / S
+    assert abs(sum(w(ri, hf, sig) for ri in r) - 1.0) < 1e-12
+
+
+def test_kernel_integrates_to_one_continuously():
+    h = 1.0
+    r = np.linspace(0, 2 * h, 20001)
+    vals = np.array([w(ri, h, sigma3d(h)) for ri in r])
+    integral = np.trapezoid(4 * np.pi * r ** 2 * vals, r)
+    assert abs(integral - 1.0) < 1e-6
+
+
+def test_gradient_matches_finite_difference():
+    h, sig = 1.3, sigma3d(1.3)
+    for r in [0.1, 0.7, 1.0, 1.5, 1.99]:
+        fd = (w(r + 1e-6, h, sig) - w(r - 1e-6, h, sig)) / 2e-6
+        assert abs(dw_over_r(r, h, sig) * r - fd) < 1e-6 * max(1, abs(fd))
+
+
+def test_gradient_of_linear_field_on_lattice():
+    """sum_b V_b (f_b - f_a) grad_a W_ab = grad f for f linear, with the K normalisation."""
+    hf = 1.2
+    S, K, L = lattice_moments(hf)
+    d = _lattice_offsets(hf)
+    r = np.linalg.norm(d, axis=1)
+    sig_g = sigma3d(hf) / K
+    c = np.array([0.3, -1.7, 2.5])
+    f = np.array([dw_over_r(ri, hf, sig_g) for ri in r])
+    grad = ((d @ c)[:, None] * f[:, None] * (-d)).sum(axis=0)
+    assert np.allclose(grad, c, rtol=1e-10, atol=1e-12)

@@ -1,0 +1,13 @@
+"""Hydrostatic layer: P = rho g (H - z) within 2 % rms of rho g H; density error < 0.1 % (SPEC §4)."""
+
+import shizuku
+
+
+def test_hydrostatic_pressure(tmp_path):
+    res = shizuku.run("hydrostatic", out=tmp_path)
+    s = res.summary
+    assert s["nonconverged_steps"] == 0
+    assert s["density_error_max"] < 1e-3
+    assert s["pressure_rms_error"] < 0.02
+    assert abs(s["pressure_gradient_ratio"] - 1) < 0.01
+    assert res.diagnostics["kinetic_energy"][-1] < 1e-12   # at rest
