@@ -361,6 +361,7 @@ class Simulation:
             "iterations_mean": st["sweeps_total"] / st["steps_total"] if st["steps_total"] else 0.0,
             "density_error_max": st["density_error_max"], "nonconverged_steps": st["nonconverged_total"],
             "mass_change": (mass - self.mass0) / self.mass0, "wall_time_s": st["wall_time"],
+            "wall_guard_corrections": self.guard_count,
             "particle_steps_per_s": (st["steps_total"] * int((s.phase != WALL).sum()) / st["wall_time"])
             if st["wall_time"] > 0 else 0.0,
         }
@@ -386,9 +387,9 @@ class Simulation:
                 finally:
                     self.stats["wall_time"] += _time.perf_counter() - t0
                 if self.t >= self.next_output * (1 - 1e-12) or self.t >= end_time * (1 - 1e-12):
-                    self.write_output()
                     while self.next_output <= self.t * (1 + 1e-12):
                         self.next_output += interval
+                    self.write_output()   # the checkpoint records the next output time
                 if progress is not None:
                     progress(self)
                 if self._stop_signal is not None:

@@ -14,4 +14,4 @@ def test_dam_break_coarse(tmp_path):
     assert s["density_error_max"] <= cfg.solver.density_tolerance
     assert s["front_position"] > 0.1            # the column has started to spread
     x = res.state.x[res.state.phase == 0]
-    assert np.all((x > 0) & (x < [0.4, 0.05, 0.2]))
+    assert np.all((x >= 0) & (x <= [0.4, 0.05, 0.2]))   # on the wall surface at most
