@@ -336,3 +336,29 @@ def describe(cfg: Config) -> str:
         emit(w, f"[[wall]]  # {i}")
     lines.append(f"# derived: h = {cfg.h:.6g} m, kernel support 2h = {2 * cfg.h:.6g} m, wall layers = {cfg.wall_layers}")
     return "\n".join(lines)
+
+
+def reference_markdown() -> str:
+    """The case-file reference (every key, default, unit, meaning), generated from the schema."""
+    out = ["# Case file reference", "",
+           "Generated from `shizuku.config` (`python -m shizuku.config > docs/case-reference.md`). "
+           "SI units; temperatures in degrees Celsius (keys ending in `_C`). Unknown keys are errors.", ""]
+    sections = [("case", CaseSection), ("numerics", NumericsSection), ("time", TimeSection),
+                ("solver", SolverSection), ("physics", PhysicsSection), ("fluid", FluidSection),
+                ("domain", DomainSection), ("output", OutputSection),
+                ("[body] shape = \"box\"", BoxBody), ("[body] shape = \"sphere\"", SphereBody),
+                ("[wall] shape = \"box\"", BoxWall), ("[wall] shape = \"plane\"", PlaneWall)]
+    for title, model in sections:
+        out += [f"## [{title}]", "", "| key | default | unit | meaning |", "|---|---|---|---|"]
+        for name, f in model.model_fields.items():
+            if name == "shape":
+                continue
+            unit = (f.json_schema_extra or {}).get("unit", "-") if isinstance(f.json_schema_extra, dict) else "-"
+            default = "required" if f.is_required() else repr(f.default)
+            out.append(f"| `{name}` | `{default}` | {unit} | {f.description or ''} |")
+        out.append("")
+    return "\n".join(out)
+
+
+if __name__ == "__main__":
+    print(reference_markdown())

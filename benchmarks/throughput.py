@@ -1,0 +1,51 @@
+"""Dam-break throughput at a requested particle count.
+
+    python benchmarks/throughput.py --particles 50000 [--steps 20]
+
+Prints JSON: particles, steps, particle-steps/s, mean correction sweeps per step and wall
+seconds per simulated second.  The first call compiles the kernels (cached afterwards); a
+warm-up of two steps is excluded from the timing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import shizuku
+from shizuku.run import Simulation
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--particles", type=int, default=50000, help="liquid particles (approximate)")
+    ap.add_argument("--steps", type=int, default=20, help="timed steps")
+    args = ap.parse_args()
+    base = shizuku.load_case("dam-break")
+    b = base.body[0]
+    vol = (b.hi[0] - b.lo[0]) * (b.hi[1] - b.lo[1]) * (b.hi[2] - b.lo[2])
+    dx = (vol / args.particles) ** (1 / 3)
+    cfg = shizuku.load_case("dam-break", overrides={"numerics.dx": dx})
+    sim = Simulation(cfg, None)
+    sim.initialise()
+    sim.next_output = 1e9
+    for _ in range(2):
+        sim.do_step(1e9)
+    t_sim0, sweeps0 = sim.t, sim.stats["sweeps_total"]
+    t0 = time.perf_counter()
+    for _ in range(args.steps):
+        sim.do_step(1e9)
+    wall = time.perf_counter() - t0
+    n = int((sim.state.phase == 0).sum())
+    print(json.dumps({
+        "case": "dam-break", "dx": dx, "particles": n, "wall_particles": int(sim.state.n - n), "steps": args.steps,
+        "particle_steps_per_s": n * args.steps / wall,
+        "iterations_mean": (sim.stats["sweeps_total"] - sweeps0) / args.steps,
+        "wall_seconds_per_simulated_second": wall / (sim.t - t_sim0),
+        "simulated_time": sim.t - t_sim0, "wall_time_s": wall,
+    }, indent=2))
+
+
+if __name__ == "__main__":
+    main()
