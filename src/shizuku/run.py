@@ -18,7 +18,6 @@ from __future__ import annotations
 import json
 import math
 import signal
-import sys
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
@@ -184,9 +183,9 @@ class Simulation:
         s = self.state
         liq = s.phase == LIQUID
         accel = float(np.linalg.norm(self.par.gravity))
-        self.lims = timestep.limits(self.cfg, self.par.h, s.v[liq], s.mu[liq], s.rho[liq], accel)
+        vmax = timestep.max_speed(s.v[liq])
+        self.lims = timestep.limits(self.cfg, self.par.h, vmax, s.mu[liq], s.rho[liq], accel)
         dt, self.lim_name = timestep.choose(self.lims)
-        vmax = float(np.sqrt(np.max(np.einsum("ij,ij->i", s.v[liq], s.v[liq])))) if liq.any() else 0.0
         if dt < self.cfg.time.dt_min:
             raise SimulationError(f"the time step collapsed to {dt:.3g} s (limit '{self.lim_name}', floor "
                                   f"time.dt_min = {self.cfg.time.dt_min:g} s) at t = {self.t:.6g} s, step {self.step}; "
@@ -301,7 +300,7 @@ class Simulation:
             "step": self.step, "iterations_mean": iv["sweeps"] / iv["steps"] if iv["steps"] else 0.0,
             "iterations_max": iv["sweeps_max"], "nonconverged_steps": iv["nonconv"], "dt_limit": self.lim_name,
             **{f"dt_{k}": float(self.lims[k]) for k in ("cfl", "force", "viscous", "capillary", "thermal")},
-            "velocity_max": float(np.sqrt(np.max(np.einsum("ij,ij->i", v, v)))) if v.size else 0.0,
+            "velocity_max": timestep.max_speed(v),
             "pressure_max": float(s.p[liq].max()) if liq.any() else 0.0,
             "mass": float(s.m[s.phase != WALL].sum()), "wall_time": self.stats["wall_time"],
         }
@@ -493,6 +492,3 @@ def _diag_columns(sim: Simulation) -> dict:
     rows = sim.diag.rows
     return {k: [r.get(k) for r in rows] for k in sim.diag.columns}
 
-
-def is_tty() -> bool:
-    return sys.stderr.isatty()

@@ -17,11 +17,16 @@ import numpy as np
 LIMITS = ("cfl", "force", "viscous", "capillary", "thermal", "max")
 
 
-def limits(cfg, h: float, v: np.ndarray, mu: np.ndarray, rho: np.ndarray, accel: float,
+def max_speed(v: np.ndarray) -> float:
+    """max |v| over the rows of v [m/s] (0 for none)."""
+    return float(np.sqrt(np.max(np.einsum("ij,ij->i", v, v)))) if v.shape[0] else 0.0
+
+
+def limits(cfg, h: float, vmax: float, mu: np.ndarray, rho: np.ndarray, accel: float,
            gamma: float = 0.0, diffusivity: float = 0.0) -> dict[str, float]:
-    """All the time-step limits [s] for the liquid particles given (inf where a limit does not apply)."""
+    """All the time-step limits [s] for the liquid particles (inf where a limit does not apply);
+    ``vmax`` = their largest speed (:func:`max_speed`)."""
     t = cfg.time
-    vmax = float(np.sqrt(np.max(np.einsum("ij,ij->i", v, v)))) if v.shape[0] else 0.0
     nu = float(np.max(mu / rho)) if mu.shape[0] else 0.0
     rho_min = float(rho.min()) if rho.shape[0] else 1.0
     out = {

@@ -8,6 +8,11 @@ import pytest
 from shizuku.kernels import dw_over_r, lattice_moments, lattice_sum, sigma3d, w
 
 
+def _grad_factors(r, h, sig):
+    """(dW/dr)/r at each distance r."""
+    return np.array([dw_over_r(ri, h, sig) for ri in r])
+
+
 def _lattice_offsets(hf):
     n = int(math.ceil(2 * hf)) + 1
     g = np.arange(-n, n + 1, dtype=float)
@@ -23,7 +28,7 @@ def test_raw_normalisation_and_zero_gradient_sum(hf):
     ws = np.array([w(ri, h, sigma3d(h)) for ri in r])
     assert np.all(ws >= 0)
     assert abs(ws.sum() - 1.0) < 2e-3          # raw M4 quadrature on the lattice
-    f = np.array([dw_over_r(ri, h, sigma3d(h)) for ri in r])
+    f = _grad_factors(r, h, sigma3d(h))
     grad_sum = (f[:, None] * (-d)).sum(axis=0)  # sum_b grad_a W_ab with x_a - x_b = -d
     assert np.all(np.abs(grad_sum) < 1e-12)
 
@@ -64,6 +69,6 @@ def test_gradient_of_linear_field_on_lattice():
     r = np.linalg.norm(d, axis=1)
     sig_g = sigma3d(hf) / K
     c = np.array([0.3, -1.7, 2.5])
-    f = np.array([dw_over_r(ri, hf, sig_g) for ri in r])
+    f = _grad_factors(r, hf, sig_g)
     grad = ((d @ c)[:, None] * f[:, None] * (-d)).sum(axis=0)
     assert np.allclose(grad, c, rtol=1e-10, atol=1e-12)

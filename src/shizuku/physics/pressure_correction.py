@@ -47,6 +47,7 @@ from numba import njit, prange
 
 from ..kernels import dw_over_r, pair_vector, w
 from ..state import LIQUID
+from .walls import extrapolate_from_liquid
 
 
 @njit(inline="always", fastmath=True, cache=True)
@@ -149,32 +150,16 @@ def shift(x, m, phase, start, nbr, h, sigma_g, box, rho0, rho, dt2, dp, p, out):
         p[a] += dpa
 
 
-@njit(parallel=True, fastmath=True, cache=True)
+@njit(cache=True)
 def wall_increment(x, phase, start, nbr, h, sigma, box, rho0, g, with_gravity, dp, p):
     """Extrapolated wall pressure increment (Adami et al. 2012, eq. 27) for wall particles with
-    liquid nearby; the body-force term enters once, with the warm-start pressure.  P_w += dp_w."""
-    n = x.shape[0]
-    r2max = 4.0 * h * h
-    for a in prange(n):
-        if phase[a] == LIQUID:
-            continue
-        num = 0.0
-        den = 0.0
-        for k in range(start[a], start[a + 1]):
-            b = nbr[k]
-            if phase[b] != LIQUID:
-                continue
-            dx, dy, dz = pair_vector(x, x, a, b, box)
-            r2 = dx * dx + dy * dy + dz * dz
-            if r2 >= r2max:
-                continue
-            wab = w(np.sqrt(r2), h, sigma)
-            num += dp[b] * wab
-            if with_gravity:
-                num += rho0 * (g[0] * dx + g[1] * dy + g[2] * dz) * wab
-            den += wab
-        dp[a] = num / den if den > 0.0 else 0.0
-        p[a] += dp[a]
+    liquid nearby; the body-force term enters once, with the whole pressure.  P_w += dp_w."""
+    body = rho0 * g if with_gravity else np.zeros(3)
+    d2 = dp.reshape((dp.shape[0], 1))
+    extrapolate_from_liquid(x, phase, start, nbr, h, sigma, box, d2, body, d2)
+    for a in range(x.shape[0]):
+        if phase[a] != LIQUID:
+            p[a] += dp[a]
 
 
 @njit(parallel=True, fastmath=True, cache=True)

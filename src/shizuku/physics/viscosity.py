@@ -12,8 +12,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from ..kernels import dw_over_r, pair_vector, w
+from ..kernels import dw_over_r, pair_vector
 from ..state import LIQUID
+from .walls import extrapolate_from_liquid
 
 
 @njit(inline="always", fastmath=True, cache=True)
@@ -22,38 +23,14 @@ def viscous_pair(m_b, mu_a, mu_b, rho_a, rho_b, r2, f, h):
     return m_b * (mu_a + mu_b) * f * r2 / (rho_a * rho_b * (r2 + 0.01 * h * h))
 
 
-@njit(parallel=True, fastmath=True, cache=True)
+@njit(cache=True)
 def wall_ghost_velocity(x, v, phase, start, nbr, h, sigma, box, vg):
     """vg_w = -sum_f v_f W_wf / sum_f W_wf for wall particles (Adami et al. 2012, eq. 23)."""
-    r2max = 4.0 * h * h
-    for a in prange(x.shape[0]):
-        if phase[a] == LIQUID:
-            continue
-        sx = 0.0
-        sy = 0.0
-        sz = 0.0
-        den = 0.0
-        for k in range(start[a], start[a + 1]):
-            b = nbr[k]
-            if phase[b] != LIQUID:
-                continue
-            dx, dy, dz = pair_vector(x, x, a, b, box)
-            r2 = dx * dx + dy * dy + dz * dz
-            if r2 >= r2max:
-                continue
-            wab = w(np.sqrt(r2), h, sigma)
-            sx += v[b, 0] * wab
-            sy += v[b, 1] * wab
-            sz += v[b, 2] * wab
-            den += wab
-        if den > 0.0:
-            vg[a, 0] = -sx / den
-            vg[a, 1] = -sy / den
-            vg[a, 2] = -sz / den
-        else:
-            vg[a, 0] = 0.0
-            vg[a, 1] = 0.0
-            vg[a, 2] = 0.0
+    extrapolate_from_liquid(x, phase, start, nbr, h, sigma, box, v, np.zeros(3), vg)
+    for a in range(x.shape[0]):
+        if phase[a] != LIQUID:
+            for k in range(3):
+                vg[a, k] = -vg[a, k]
 
 
 @njit(parallel=True, fastmath=True, cache=True)

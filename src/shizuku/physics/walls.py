@@ -1,0 +1,50 @@
+"""Wall particles' values extrapolated from the liquid around them (Adami, Hu & Adams 2012,
+J. Comput. Phys. 231, 7057):
+
+    q_w = (sum_f q_f W_wf + b . sum_f (r_w - r_f) W_wf) / sum_f W_wf
+
+with b = rho0 g for the pressure (eq. 27) and b = 0 for the velocity (eq. 23, the ghost velocity
+being minus this average for a wall at rest)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from ..kernels import pair_vector, w
+from ..state import LIQUID
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def extrapolate_from_liquid(x, phase, start, nbr, h, sigma, box, q, body, out):
+    """out[w, :] = Shepard average of q[f, :] (1 or 3 columns) over liquid neighbours f of every non-liquid w,
+    plus body . (r_w - r_f) averaged the same way into column 0.  Rows of liquid particles are
+    left alone, so ``out`` may be ``q`` itself.  A wall with no liquid nearby gets 0."""
+    r2max = 4.0 * h * h
+    ncol = q.shape[1]
+    for a in prange(x.shape[0]):
+        if phase[a] == LIQUID:
+            continue
+        a0 = 0.0   # scalar accumulators: no allocation in the hot loop
+        a1 = 0.0
+        a2 = 0.0
+        den = 0.0
+        for k in range(start[a], start[a + 1]):
+            b = nbr[k]
+            if phase[b] != LIQUID:
+                continue
+            dx, dy, dz = pair_vector(x, x, a, b, box)
+            r2 = dx * dx + dy * dy + dz * dz
+            if r2 >= r2max:
+                continue
+            wab = w(np.sqrt(r2), h, sigma)
+            a0 += (q[b, 0] + body[0] * dx + body[1] * dy + body[2] * dz) * wab
+            if ncol > 1:
+                a1 += q[b, 1] * wab
+                a2 += q[b, 2] * wab
+            den += wab
+        inv = 1.0 / den if den > 0.0 else 0.0
+        out[a, 0] = a0 * inv
+        if ncol > 1:
+            out[a, 1] = a1 * inv
+            out[a, 2] = a2 * inv
