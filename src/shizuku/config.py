@@ -36,7 +36,8 @@ class _Section(BaseModel):
 class CaseSection(_Section):
     name: str = _f("unnamed", "-", "case name, used in messages and summary.json")
     description: str = _f("", "-", "one-line description of the case")
-    analysis: Literal["none", "hydrostatic", "poiseuille", "dam-break", "droplet"] = _f(
+    analysis: Literal["none", "hydrostatic", "poiseuille", "dam-break", "droplet", "conduction-slab", "stefan",
+                      "enthalpy", "film"] = _f(
         "none", "-", "case-specific metrics written to summary.json (registry name)")
     end_time: float = _f(1.0, "s", "simulated end time", gt=0.0)
     output_interval: float = _f(0.05, "s", "simulated time between frames, diagnostics rows and checkpoints", gt=0.0)
@@ -100,7 +101,26 @@ class PhysicsSection(_Section):
 class FluidSection(_Section):
     density: float = _f(1000.0, "kg/m^3", "rest density rho0 of the liquid", gt=0.0)
     viscosity: float = _f(1.0e-3, "Pa s", "dynamic viscosity mu", ge=0.0)
-    temperature_C: float = _f(20.0, "degC", "initial liquid temperature")
+    temperature_C: float = _f(20.0, "degC", "initial liquid temperature (a body may set its own)")
+    conductivity: float = _f(0.6, "W/(m K)", "thermal conductivity K of the liquid (default: water at 20 degC)", gt=0.0)
+    specific_heat: float = _f(4182.0, "J/(kg K)", "specific heat C of the liquid (default: water at 20 degC)", gt=0.0)
+
+
+class HeatSection(_Section):
+    enabled: bool = _f(False, "-", "solve heat conduction (the paper's eq. 3) between liquid, solid and fixed-temperature walls")
+    conduction: Literal["paper", "harmonic"] = _f(
+        "paper", "-", "pair conductance: 'paper' (eq. 3, the sum of the two diffusivities, times the pair's mean "
+        "volumetric heat capacity so the exchange conserves energy) or 'harmonic' (4 K_a K_b / (K_a + K_b), "
+        "Cleary & Monaghan 1999, for contacts of different materials)")
+
+
+class PhaseChangeSection(_Section):
+    enabled: bool = _f(False, "-", "solidification (and melting) by the enthalpy method; needs heat.enabled")
+    melting_point_C: float = _f(0.0, "degC", "melting point T_m")
+    latent_heat: float = _f(3.34e5, "J/kg", "latent heat of fusion L (default: water)", gt=0.0)
+    solid_conductivity: float = _f(2.2, "W/(m K)", "thermal conductivity of the solid phase (default: ice)", gt=0.0)
+    solid_specific_heat: float = _f(2050.0, "J/(kg K)", "specific heat of the solid phase (default: ice)", gt=0.0)
+    melting: bool = _f(True, "-", "let a solid that has absorbed its latent heat melt back (beyond the paper); false: solid stays solid")
 
 
 class DomainSection(_Section):
@@ -115,6 +135,11 @@ class BoxBody(_Section):
     hi: Vec3 = _f(..., "m", "upper corner of the liquid block")
     velocity: Vec3 = _f((0.0, 0.0, 0.0), "m/s", "initial velocity")
     tag: int = _f(0, "-", "integer written to the Tag point array (body of origin, colouring)")
+    temperature_C: float | None = _f(None, "degC", "initial temperature of this body; unset = fluid.temperature_C")
+    phase: Literal["liquid", "solid"] = _f("liquid", "-", "initial phase: 'solid' particles are fixed and act as a wall "
+                                           "until they melt (phase_change)")
+    stripes: float = _f(0.0, "m", "if > 0, Tag = tag + the index of the band of this width along x that a particle starts "
+                        "in (stripe colouring)", ge=0.0)
 
 
 class SphereBody(_Section):
@@ -123,6 +148,8 @@ class SphereBody(_Section):
     radius: float = _f(..., "m", "radius of the liquid sphere", gt=0.0)
     velocity: Vec3 = _f((0.0, 0.0, 0.0), "m/s", "initial velocity")
     tag: int = _f(0, "-", "integer written to the Tag point array")
+    temperature_C: float | None = _f(None, "degC", "initial temperature of this body; unset = fluid.temperature_C")
+    phase: Literal["liquid", "solid"] = _f("liquid", "-", "initial phase (see the box body)")
     surface: Literal["conformed", "lattice"] = _f(
         "conformed", "-", "'conformed': the lattice points within dx of the sphere are moved radially onto r = radius - dx/2 "
         "(a smooth surface for the curvature fit, particle count unchanged); 'lattice': all left on the lattice")
@@ -142,7 +169,11 @@ class BoxWall(_Section):
     open: list[Literal["-x", "+x", "-y", "+y", "-z", "+z"]] = _f([], "-", "faces without a wall, e.g. ['+z'] for an open tank")
     gate: Literal["", "-x", "+x", "-y", "+y", "-z", "+z"] = _f("", "-", "face whose wall is removed at gate_open_time ('' = none)")
     gate_open_time: float = _f(0.0, "s", "time at which the gate wall is removed", ge=0.0)
-    temperature_C: float = _f(20.0, "degC", "wall temperature")
+    temperature_C: float = _f(20.0, "degC", "wall temperature (held fixed when thermal = 'fixed')")
+    thermal: Literal["fixed", "adiabatic"] = _f("fixed", "-", "'fixed': the wall is a heat reservoir at temperature_C; "
+                                               "'adiabatic': it exchanges no heat")
+    conductivity: float | None = _f(None, "W/(m K)", "thermal conductivity of the wall particles; unset = the liquid's", gt=0.0)
+    specific_heat: float | None = _f(None, "J/(kg K)", "specific heat of the wall particles; unset = the liquid's", gt=0.0)
 
     @model_validator(mode="after")
     def _check(self):
@@ -159,7 +190,11 @@ class PlaneWall(_Section):
     angle_deg: float = _f(0.0, "deg", "inclination about the y axis; the surface descends along +x", ge=0.0, lt=90.0)
     length: float = _f(..., "m", "extent along the slope (downhill)", gt=0.0)
     width: float = _f(..., "m", "extent across the slope (y)", gt=0.0)
-    temperature_C: float = _f(20.0, "degC", "wall temperature")
+    temperature_C: float = _f(20.0, "degC", "wall temperature (held fixed when thermal = 'fixed')")
+    thermal: Literal["fixed", "adiabatic"] = _f("fixed", "-", "'fixed': the wall is a heat reservoir at temperature_C; "
+                                               "'adiabatic': it exchanges no heat")
+    conductivity: float | None = _f(None, "W/(m K)", "thermal conductivity of the wall particles; unset = the liquid's", gt=0.0)
+    specific_heat: float | None = _f(None, "J/(kg K)", "specific heat of the wall particles; unset = the liquid's", gt=0.0)
 
 
 Wall = Annotated[Union[BoxWall, PlaneWall], Field(discriminator="shape")]
@@ -186,6 +221,8 @@ class Config(_Section):
     surface_tension: SurfaceTensionSection = SurfaceTensionSection()
     physics: PhysicsSection = PhysicsSection()
     fluid: FluidSection = FluidSection()
+    heat: HeatSection = HeatSection()
+    phase_change: PhaseChangeSection = PhaseChangeSection()
     domain: DomainSection = DomainSection()
     relaxation: RelaxationSection = RelaxationSection()
     output: OutputSection = OutputSection()
@@ -216,6 +253,8 @@ class Config(_Section):
             raise ValueError("domain.hi must exceed domain.lo on every axis")
         if (d.lo is None) != (d.hi is None):
             raise ValueError("give both domain.lo and domain.hi, or neither")
+        if self.phase_change.enabled and not self.heat.enabled:
+            raise ValueError("phase_change.enabled needs heat.enabled = true (the enthalpy changes by conduction)")
         if self.time.dt_min >= self.time.dt_max:
             raise ValueError("time.dt_min must be below time.dt_max")
         if d.lo is not None and d.hi is not None:
@@ -391,7 +430,8 @@ def describe(cfg: Config) -> str:
             lines.append(f"{name:<24} = {shown:<28} # [{unit}] {field.description or ''}")
         lines.append("")
 
-    for name in ("case", "numerics", "time", "solver", "physics", "fluid", "domain", "output"):
+    for name in ("case", "numerics", "time", "solver", "shifting", "surface_tension", "physics", "fluid", "heat",
+                 "phase_change", "domain", "relaxation", "output"):
         emit(getattr(cfg, name), f"[{name}]")
     for i, b in enumerate(cfg.body):
         emit(b, f"[[body]]  # {i}")
@@ -407,8 +447,10 @@ def reference_markdown() -> str:
            "Generated from `shizuku.config` (`python -m shizuku.config > docs/case-reference.md`). "
            "SI units; temperatures in degrees Celsius (keys ending in `_C`). Unknown keys are errors.", ""]
     sections = [("case", CaseSection), ("numerics", NumericsSection), ("time", TimeSection),
-                ("solver", SolverSection), ("physics", PhysicsSection), ("fluid", FluidSection),
-                ("domain", DomainSection), ("output", OutputSection),
+                ("solver", SolverSection), ("shifting", ShiftingSection), ("surface_tension", SurfaceTensionSection),
+                ("physics", PhysicsSection), ("fluid", FluidSection), ("heat", HeatSection),
+                ("phase_change", PhaseChangeSection), ("domain", DomainSection), ("relaxation", RelaxationSection),
+                ("output", OutputSection),
                 ("[body] shape = \"box\"", BoxBody), ("[body] shape = \"sphere\"", SphereBody),
                 ("[wall] shape = \"box\"", BoxWall), ("[wall] shape = \"plane\"", PlaneWall)]
     for title, model in sections:

@@ -14,7 +14,8 @@ import numpy as np
 
 from . import config as C
 from .errors import CaseError
-from .state import LIQUID, WALL, ParticleState
+from .physics import phase_change
+from .state import LIQUID, SOLID, WALL, ParticleState
 
 
 def lattice_box(lo, hi, dx: float) -> np.ndarray:
@@ -186,6 +187,28 @@ def mode2_velocity(x: np.ndarray, center, radius: float, speed: float) -> np.nda
     return (speed / radius) * d * np.array([1.0, -0.5, -0.5])
 
 
+def material(cfg: C.Config, phase) -> tuple[float, float]:
+    """(conductivity [W/(m K)], specific heat [J/(kg K)]) of a liquid or solid particle."""
+    if phase == SOLID:
+        return cfg.phase_change.solid_conductivity, cfg.phase_change.solid_specific_heat
+    return cfg.fluid.conductivity, cfg.fluid.specific_heat
+
+
+def initial_enthalpy(cfg: C.Config, T: np.ndarray, phase: np.ndarray, cp: np.ndarray) -> np.ndarray:
+    """Specific enthalpy [J/kg] of liquid/solid particles at temperature T (phase_change.py's
+    reference, the solid at T_m, with phase change; h = C T otherwise)."""
+    pc = cfg.phase_change
+    if pc.enabled:
+        return phase_change.enthalpy_from_temperature(T, phase, pc.melting_point_C, pc.latent_heat,
+                                                      pc.solid_specific_heat, cfg.fluid.specific_heat)
+    return cp * np.asarray(T, float)
+
+
+def stripe_tags(x: np.ndarray, b, dx: float) -> np.ndarray:
+    """tag + index of the band of width ``b.stripes`` along x a point starts in (0-based from the body's lo)."""
+    return (b.tag + np.floor((x[:, 0] - b.lo[0]) / b.stripes + 1e-9)).astype(np.int32)
+
+
 def build_state(cfg: C.Config, walls: list) -> ParticleState:
     """All particles of a case at t = 0: liquid bodies first, then walls; ids 0..N-1 in that order."""
     dx = cfg.numerics.dx
@@ -196,20 +219,29 @@ def build_state(cfg: C.Config, walls: list) -> ParticleState:
         pts = body_points(b, dx)
         if pts.shape[0] == 0:
             raise CaseError(f"body[{i}] holds no particle at numerics.dx = {dx:g} m.")
-        blk = ParticleState.block(pts, phase=LIQUID, m=m, rho=rho0, mu=cfg.fluid.viscosity,
-                                  T=cfg.fluid.temperature_C, tag=b.tag, v=b.velocity)
-        if isinstance(b, C.SphereBody) and b.mode2_speed != 0.0:
+        ph = SOLID if b.phase == "solid" else LIQUID
+        k, cp = material(cfg, ph)
+        T = cfg.fluid.temperature_C if b.temperature_C is None else b.temperature_C
+        blk = ParticleState.block(pts, phase=ph, m=m, rho=rho0, mu=cfg.fluid.viscosity, T=T, tag=b.tag,
+                                  v=b.velocity if ph == LIQUID else None, k=k, cp=cp)
+        blk.enthalpy = initial_enthalpy(cfg, blk.T, blk.phase, blk.cp)
+        if isinstance(b, C.BoxBody) and b.stripes > 0:
+            blk.tag = stripe_tags(pts, b, dx)
+        if isinstance(b, C.SphereBody) and b.mode2_speed != 0.0 and ph == LIQUID:
             blk.v += mode2_velocity(pts, b.center, b.radius, b.mode2_speed)
         parts.append(blk)
     liquid = np.concatenate([p.x for p in parts])
-    for i, w in enumerate(walls):
+    for i, (w, spec) in enumerate(zip(walls, cfg.wall)):
         inside = w.inside(liquid, 0.0)
         if inside.any():
             k = int(np.argmax(inside))
             raise CaseError(f"wall[{i}] overlaps the liquid: {int(inside.sum())} liquid particles lie inside it "
                             f"(first at {tuple(np.round(liquid[k], 9))} m); move the body or the wall.")
         pts, release = w.particles()
-        blk = ParticleState.block(pts, phase=WALL, m=m, rho=rho0, mu=cfg.fluid.viscosity, T=w.T, tag=-1 - i)
+        kw = spec.conductivity if spec.conductivity is not None else cfg.fluid.conductivity
+        cw = spec.specific_heat if spec.specific_heat is not None else cfg.fluid.specific_heat
+        blk = ParticleState.block(pts, phase=WALL, m=m, rho=rho0, mu=cfg.fluid.viscosity, T=w.T, tag=-1 - i,
+                                  k=kw, cp=cw)
         blk.release = release
         parts.append(blk)
     s = ParticleState.concatenate(parts)

@@ -33,6 +33,7 @@ from .io.atomic import write_text
 from .io.diagnostics import Diagnostics, read_csv
 from .kernels import lattice_moments, sigma3d
 from .kernels import w as w_scalar
+from .physics import heat as heat_mod
 from .physics import surface
 from .physics.density import summation_density
 from .physics.surface_tension import SurfaceTension
@@ -41,6 +42,8 @@ from .state import LIQUID, SOLID, WALL, ParticleState
 from .step import Params, Workspace, advance
 
 CHECKPOINT = "checkpoint.h5"
+# the arrays a step changes (kept to restore the last good state when a step fails its checks)
+_STEP_CHANGES = ("x", "v", "p", "rho", "T", "enthalpy", "phase", "k", "cp")
 
 
 @dataclass
@@ -129,6 +132,7 @@ class Simulation:
         self._stop_signal = None
         self.guard_count = 0
         self.tension = None
+        self.heat = None
         self.initial: dict = {}
 
     # -- set-up -------------------------------------------------------------------------
@@ -142,11 +146,15 @@ class Simulation:
         self._make_terms()
         self.mass0 = float(s.m[s.phase != WALL].sum())
         self.rebuild()
+        if self.heat is not None:
+            self.heat.update_phases(s)
         summation_density(s.x, s.m, s.phase, self.nl.start, self.nl.nbr, self.par.h, self.par.sigma,
                           self.par.box, s.rho)
         if cfg.relaxation.time > 0:
             self.relax(cfg.relaxation.time)
         self.initial = analysis.initial_values(cfg, self.state)
+        if self.heat is not None:
+            self.initial["total_enthalpy"] = self._thermal_row()["total_enthalpy"]
 
     def relax(self, duration: float) -> None:
         """Damped settling before t = 0 (relaxation.time): every term of the case acts, the
@@ -164,7 +172,7 @@ class Simulation:
                 self.rebuild()
             s = self.state
             info = advance(s, self.nl, self.par, dt, self.ws, guard=self._guard if self.walls else None,
-                           tension=self.tension)
+                           tension=self.tension)   # no heat transfer before t = 0
             s.v[:] = 0.0
             self.check()
             t += dt
@@ -191,6 +199,10 @@ class Simulation:
             self.tension = SurfaceTension(st.coefficient, self.cfg.numerics.dx, self.cfg.numerics.h_over_dx,
                                           st.fit_radius, self.lo, self.hi, self.cfg.domain.periodic, self.par.box,
                                           tension=st.tension)
+        if self.cfg.heat.enabled:
+            self.heat = heat_mod.HeatTransfer(self.cfg.heat.conduction, [w.thermal == "fixed" for w in self.cfg.wall],
+                                              self.cfg.phase_change, c_liquid=self.cfg.fluid.specific_heat,
+                                              k_liquid=self.cfg.fluid.conductivity)
 
     def _outside(self, x: np.ndarray) -> np.ndarray:
         per = np.asarray(self.cfg.domain.periodic)
@@ -217,6 +229,8 @@ class Simulation:
         need |= near & (s.phase == WALL)
         self.nl = neighbors.build_lists(s.x, need, grid, cell_start, radius, per, self.par.box)
         self.ws = Workspace.ensure(self.ws, s.n)
+        if self.heat is not None:
+            self.heat.reorder(s)
 
     def _needs_rebuild(self, dt: float, vmax: float) -> bool:
         disp = self.nl.max_displacement(self.state.x, self.par.box)
@@ -228,8 +242,9 @@ class Simulation:
         liq = s.phase == LIQUID
         accel = float(np.linalg.norm(self.par.gravity))
         vmax = timestep.max_speed(s.v[liq])
+        alpha = heat_mod.max_diffusivity(s, self.par.rho0) if self.heat is not None else 0.0
         self.lims = timestep.limits(self.cfg, self.par.h, vmax, s.mu[liq], s.rho[liq], accel,
-                                    gamma=self.cfg.surface_tension.coefficient)
+                                    gamma=self.cfg.surface_tension.coefficient, diffusivity=alpha)
         dt, self.lim_name = timestep.choose(self.lims)
         if dt < self.cfg.time.dt_min:
             raise SimulationError(f"the time step collapsed to {dt:.3g} s (limit '{self.lim_name}', floor "
@@ -241,7 +256,7 @@ class Simulation:
     def check(self) -> None:
         s = self.state
         liq = s.phase == LIQUID
-        for name in ("x", "v", "p", "rho"):
+        for name in ("x", "v", "p", "rho", "T", "enthalpy"):
             a = getattr(s, name)
             bad = ~np.isfinite(a if a.ndim == 1 else a.sum(axis=1))
             if bad.any():
@@ -290,13 +305,14 @@ class Simulation:
         if self._needs_rebuild(dt, vmax):
             self.rebuild()
         s = self.state
-        backup = (s.x.copy(), s.v.copy(), s.p.copy(), s.rho.copy())
+        backup = {k: a.copy() for k, a in s.arrays().items() if k in _STEP_CHANGES}
         info = advance(s, self.nl, self.par, dt, self.ws, guard=self._guard if self.walls else None,
-                       tension=self.tension)
+                       tension=self.tension, heat=self.heat)
         try:
             self.check()
         except SimulationError:
-            s.x, s.v, s.p, s.rho = backup
+            for k, a in backup.items():
+                setattr(s, k, a)
             raise
         self.t += dt
         self.step += 1
@@ -351,8 +367,23 @@ class Simulation:
             "velocity_max": timestep.max_speed(v),
             "pressure_max": float(s.p[liq].max()) if liq.any() else 0.0,
             "mass": float(s.m[s.phase != WALL].sum()), "wall_time": self.stats["wall_time"],
+            **self._thermal_row(),
             **analysis.monitor(self.cfg, s),
         }
+
+    def _thermal_row(self) -> dict:
+        """Enthalpy and temperature columns (runs with heat transfer only)."""
+        if self.heat is None:
+            return {}
+        s = self.state
+        mat = s.phase != WALL
+        liq = s.phase == LIQUID
+        n_mat = int(mat.sum())
+        return {"total_enthalpy": float(np.sum(s.m[mat] * s.enthalpy[mat])),
+                "solid_fraction": float((s.phase == SOLID).sum() / n_mat) if n_mat else 0.0,
+                "temperature_min": float(s.T[mat].min()) if n_mat else math.nan,
+                "temperature_max": float(s.T[mat].max()) if n_mat else math.nan,
+                "temperature_mean_liquid": float(np.mean(s.T[liq])) if liq.any() else math.nan}
 
     def write_output(self, final: bool = False) -> None:
         if self.out is None:
@@ -419,6 +450,12 @@ class Simulation:
             "particle_steps_per_s": (st["steps_total"] * int((s.phase != WALL).sum()) / st["wall_time"])
             if st["wall_time"] > 0 else 0.0,
         }
+        if self.heat is not None:
+            row = self._thermal_row()
+            e0 = self.initial.get("total_enthalpy", math.nan)
+            out.update({"solid_fraction": row["solid_fraction"], "total_enthalpy": row["total_enthalpy"],
+                        "total_enthalpy_initial": e0,
+                        "enthalpy_change": (row["total_enthalpy"] - e0) / abs(e0) if e0 else math.nan})
         out.update(analysis.analyse(self.cfg, s, self.t, _diag_columns(self), self.initial))
         return out
 

@@ -25,6 +25,9 @@ class ParticleState:
     p: np.ndarray          # (N,) pressure P, sum of the correction's increments [Pa]
     mu: np.ndarray         # (N,) dynamic viscosity [Pa s]
     T: np.ndarray          # (N,) temperature [degC]
+    enthalpy: np.ndarray   # (N,) specific enthalpy [J/kg], 0 = solid at the melting point (phase_change.py)
+    k: np.ndarray          # (N,) thermal conductivity [W/(m K)] (by phase and material)
+    cp: np.ndarray         # (N,) specific heat [J/(kg K)] (by phase and material)
     phase: np.ndarray      # (N,) int8: LIQUID, SOLID or WALL
     id: np.ndarray         # (N,) int64 permanent particle number
     tag: np.ndarray        # (N,) int32 body of origin / colouring
@@ -55,13 +58,15 @@ class ParticleState:
         return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(cls)})
 
     @classmethod
-    def block(cls, x: np.ndarray, *, phase, m, rho, mu, T, tag=0, v=None, release=np.inf) -> "ParticleState":
+    def block(cls, x: np.ndarray, *, phase, m, rho, mu, T, tag=0, v=None, release=np.inf, enthalpy=0.0,
+              k=0.0, cp=0.0) -> "ParticleState":
         n = x.shape[0]
         full = lambda val, dt=np.float64: np.full(n, val, dtype=dt)  # noqa: E731
         return cls(
             x=np.ascontiguousarray(x, dtype=np.float64),
             v=np.zeros((n, 3)) if v is None else np.tile(np.asarray(v, float), (n, 1)),
-            m=full(m), rho=full(rho), p=full(0.0), mu=full(mu), T=full(T),
+            m=full(m), rho=full(rho), p=full(0.0), mu=full(mu), T=full(T), enthalpy=full(enthalpy),
+            k=full(k), cp=full(cp),
             phase=full(phase, np.int8), id=np.zeros(n, np.int64), tag=full(tag, np.int32),
             release=full(release),
         )

@@ -9,8 +9,9 @@
                                              until the density is uniform; P = P_old + sum of dp
     4. velocity update                       v = v** + (r_corrected - r**) / dt
     5. particle shifting                     r += dr_shift (shifting.py, Lind et al. 2012)
-
-Later terms (heat conduction, phase change) enter after 4.
+    6. heat conduction at the new positions  h += dt dh/dt (eq. 3, heat.py)
+    7. phase change                          T, phase from h (phase_change.py): a liquid that has
+                                             lost its latent heat freezes in place and acts as a wall
 """
 
 from __future__ import annotations
@@ -84,10 +85,12 @@ def _velocity_update(v, x, x_pred, phase, dt):
                 v[a, k] += (x[a, k] - x_pred[a, k]) / dt
 
 
-def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=None, tension=None) -> StepInfo:
+def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=None, tension=None,
+            heat=None) -> StepInfo:
     """Advance the state by one step of length dt (in place).
 
     ``tension``: a :class:`physics.surface_tension.SurfaceTension`, or None for no surface tension.
+    ``heat``: a :class:`physics.heat.HeatTransfer`, or None for no heat transfer.
 
     ``guard(x_liquid_view_indices)``: optional non-penetration guard applied to the corrected
     positions before the velocity update (walls push back particles that entered them)."""
@@ -125,4 +128,7 @@ def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=N
         shifting.apply(par.shifting, s, nl, par, ws, dt)
         if guard is not None:
             guard(s)
+    # 6.-7. heat conduction, then temperatures and phases from the enthalpy
+    if heat is not None:
+        heat.advance(s, nl, par, dt)
     return StepInfo(int(sweeps), float(err), bool(ok))

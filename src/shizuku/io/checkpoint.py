@@ -8,10 +8,11 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from ..errors import CaseError
 from ..state import ParticleState
 from .atomic import tmp_path
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2   # 2: enthalpy, k, cp arrays
 
 
 def write(path: Path, s: ParticleState, meta: dict) -> None:
@@ -32,5 +33,8 @@ def write(path: Path, s: ParticleState, meta: dict) -> None:
 def read(path: Path) -> tuple[ParticleState, dict]:
     with h5py.File(path, "r") as f:
         meta = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in f.attrs.items()}
+        if meta.get("format_version") != FORMAT_VERSION:
+            raise CaseError(f"checkpoint {str(path)!r} has format version {meta.get('format_version')}, this shizuku "
+                            f"reads version {FORMAT_VERSION}: resume it with the shizuku that wrote it, or rerun.")
         arrays = {k: np.ascontiguousarray(f["particles"][k][...]) for k in f["particles"]}
     return ParticleState(**arrays), meta

@@ -1,0 +1,204 @@
+"""Heat conduction, the paper's eq. (3) (Shigeta et al., §2; the SPH Laplacian of Brookshaw 1985,
+Proc. ASA 6, 207, and Cleary & Monaghan 1999, J. Comput. Phys. 148, 227):
+
+    dT_a/dt = sum_b (m_b / rho_b) (K_a / (C_a rho_a) + K_b / (C_b rho_b)) (T_a - T_b) (r_ab . grad_a W_ab) / |r_ab|^2
+
+(r_ab . grad_a W_ab < 0, so heat flows from hot to cold).  We integrate it as an energy balance on
+the specific enthalpy h_a [J/kg] (phase_change.py turns h into T and phase),
+
+    dh_a/dt = sum_b m_b / (rho_a rho_b) K_ab (T_a - T_b) F_ab ,   F_ab = (dW/dr)/r * r^2 / (r^2 + eta^2),
+
+with a pair conductance K_ab [W/(m K)] that is symmetric in a and b, so that every pair's
+exchange m_a dh_a = -m_b dh_b is antisymmetric and the total enthalpy is conserved to round-off
+(the SPEC §4 energy check).  Two registered forms:
+
+* ``paper`` — K_ab = (rho_a C_a + rho_b C_b)/2 * (K_a/(rho_a C_a) + K_b/(rho_b C_b)):  eq. (3)'s
+  sum of diffusivities times the mean volumetric heat capacity.  For one material it is eq. (3)
+  exactly (K_ab = 2K); for two materials it is the conservative reading of eq. (3).
+* ``harmonic`` — K_ab = 4 K_a K_b / (K_a + K_b) (Cleary & Monaghan 1999, eq. 9): the flux across
+  a contact of two conductivities is continuous; the better choice for very different materials.
+
+The densities are the ones the pressure correction uses (summation density for liquid, rho0 for
+wall and solid particles, ``density.neighbour_density``), the same for a and b in either
+particle's sum.  eta^2 = 0.01 h^2 as in the viscous term (viscosity.py).  The kernel
+normalisation is the viscous operator's (``sigma_v``), which makes the discrete Laplacian exact
+for a quadratic field on the full cubic lattice.
+
+Walls: a wall with a fixed temperature T_s is a heat reservoir.  Its particles take part with the
+ghost temperature T_g = 2 T_s - sum_f T_f W_wf / sum_f W_wf (f: liquid and solid neighbours),
+the mirror image of the material's temperature about T_s, which puts T = T_s on the wall surface
+(the temperature counterpart of the no-slip ghost velocity of Adami, Hu & Adams 2012, eq. 23);
+with the plain T_s on the wall particles the boundary acts as a contact resistance (measured:
+the conduction-slab error 4.9 % instead of < 2 %).  An adiabatic wall exchanges nothing.  Wall
+particles hold no enthalpy of their own.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from ..kernels import dw_over_r, pair_vector, w
+from ..state import LIQUID, WALL
+from . import phase_change
+from .density import neighbour_density
+
+
+@njit(inline="always", fastmath=True, cache=True)
+def conductance_paper(k_a, c_a, rho_a, k_b, c_b, rho_b):
+    """K_ab of eq. (3): mean volumetric heat capacity times the sum of the diffusivities [W/(m K)]."""
+    ca = rho_a * c_a
+    cb = rho_b * c_b
+    return 0.5 * (ca + cb) * (k_a / ca + k_b / cb)
+
+
+@njit(inline="always", fastmath=True, cache=True)
+def conductance_harmonic(k_a, c_a, rho_a, k_b, c_b, rho_b):
+    """K_ab = 4 K_a K_b / (K_a + K_b) (Cleary & Monaghan 1999, eq. 9) [W/(m K)]."""
+    s = k_a + k_b
+    return 4.0 * k_a * k_b / s if s > 0.0 else 0.0
+
+
+@njit(inline="always", fastmath=True, cache=True)
+def heat_pair(m_b, rho_a, rho_b, k_ab, r2, f, h):
+    """Scalar c with dh_a/dt = c (T_a - T_b) for one pair [J/(kg K s)] (c < 0); f = (dW/dr)/r."""
+    return m_b * k_ab * f * r2 / (rho_a * rho_b * (r2 + 0.01 * h * h))
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def ghost_temperature(x, T, phase, wall_fixed, start, nbr, h, sigma, box, out):
+    """out = T for liquid and solid; T_g = 2 T_s - Shepard average of the material's T for
+    fixed-temperature wall particles (T_s where no material is near)."""
+    r2max = 4.0 * h * h
+    for a in prange(x.shape[0]):
+        out[a] = T[a]
+        if phase[a] != WALL or wall_fixed[a] == 0:
+            continue
+        num = 0.0
+        den = 0.0
+        for j in range(start[a], start[a + 1]):
+            b = nbr[j]
+            if phase[b] == WALL:
+                continue
+            dx, dy, dz = pair_vector(x, x, a, b, box)
+            r2 = dx * dx + dy * dy + dz * dz
+            if r2 >= r2max:
+                continue
+            wab = w(np.sqrt(r2), h, sigma)
+            num += T[b] * wab
+            den += wab
+        if den > 0.0:
+            out[a] = 2.0 * T[a] - num / den
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def enthalpy_rate(x, m, rho, T, k, cp, phase, wall_fixed, start, nbr, h, sigma_v, box, rho0, harmonic, out):
+    """out_a = dh_a/dt [W/kg] for liquid and solid particles (0 for walls).
+
+    ``T``: temperatures with the walls' ghost values (:func:`ghost_temperature`);
+    ``wall_fixed[b]``: 1 where wall particle b holds a fixed temperature, 0 where it is adiabatic."""
+    n = x.shape[0]
+    r2max = 4.0 * h * h
+    for a in prange(n):
+        if phase[a] == WALL:
+            out[a] = 0.0
+            continue
+        rho_a = neighbour_density(rho, phase, a, rho0)
+        ka = k[a]
+        ca = cp[a]
+        ta = T[a]
+        acc = 0.0
+        for j in range(start[a], start[a + 1]):
+            b = nbr[j]
+            if phase[b] == WALL and wall_fixed[b] == 0:
+                continue
+            dx, dy, dz = pair_vector(x, x, a, b, box)
+            r2 = dx * dx + dy * dy + dz * dz
+            if r2 >= r2max:
+                continue
+            rho_b = neighbour_density(rho, phase, b, rho0)
+            if harmonic:
+                kab = conductance_harmonic(ka, ca, rho_a, k[b], cp[b], rho_b)
+            else:
+                kab = conductance_paper(ka, ca, rho_a, k[b], cp[b], rho_b)
+            acc += heat_pair(m[b], rho_a, rho_b, kab, r2, dw_over_r(np.sqrt(r2), h, sigma_v), h) * (ta - T[b])
+        out[a] = acc
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def integrate(enthalpy, rate, phase, dt):
+    """h_a += dt dh_a/dt (explicit Euler; stable under the thermal time-step limit)."""
+    for a in prange(enthalpy.shape[0]):
+        if phase[a] != WALL:
+            enthalpy[a] += dt * rate[a]
+
+
+# registry: conduction form name -> whether the harmonic conductance is used
+FORMS = {"paper": False, "harmonic": True}
+
+
+def conduct(form: str, s, nl, par, wall_fixed: np.ndarray, dt: float, work: np.ndarray, t_ghost: np.ndarray) -> None:
+    """Advance the enthalpy of every liquid and solid particle by dt of conduction (in place)."""
+    try:
+        harmonic = FORMS[form]
+    except KeyError:
+        raise ValueError(f"unknown heat-conduction form {form!r}; known: {sorted(FORMS)}") from None
+    ghost_temperature(s.x, s.T, s.phase, wall_fixed, nl.start, nl.nbr, par.h, par.sigma, par.box, t_ghost)
+    enthalpy_rate(s.x, s.m, s.rho, t_ghost, s.k, s.cp, s.phase, wall_fixed, nl.start, nl.nbr, par.h, par.sigma_v,
+                  par.box, par.rho0, harmonic, work)
+    integrate(s.enthalpy, work, s.phase, dt)
+
+
+def max_diffusivity(s, rho0: float) -> float:
+    """Largest K / (rho C) over liquid and solid particles [m^2/s] (for the thermal dt limit)."""
+    sel = s.phase != WALL
+    if not sel.any():
+        return 0.0
+    rho = np.where(s.phase[sel] == LIQUID, s.rho[sel], rho0)
+    return float(np.max(s.k[sel] / (rho * s.cp[sel])))
+
+
+class HeatTransfer:
+    """Conduction (this module) and the phase change (phase_change.py) of one run.
+
+    ``wall_fixed_by_wall[i]``: whether wall i holds its temperature (else adiabatic); the
+    per-particle flags are rebuilt from the wall tags (-1 - i) whenever the particles are reordered."""
+
+    def __init__(self, form: str, wall_fixed_by_wall, phase_change_cfg=None, c_liquid: float = 0.0,
+                 k_liquid: float = 0.0):
+        if form not in FORMS:
+            raise ValueError(f"unknown heat-conduction form {form!r}; known: {sorted(FORMS)}")
+        self.form = form
+        self.fixed = np.asarray(wall_fixed_by_wall, bool)
+        self.pc = phase_change_cfg if (phase_change_cfg is not None and phase_change_cfg.enabled) else None
+        self.c_liquid, self.k_liquid = c_liquid, k_liquid
+        self.wall_fixed = np.zeros(0, np.int8)
+        self.rate = np.zeros(0)
+
+    def reorder(self, s) -> None:
+        """Per-particle wall flags for the current particle order."""
+        wf = np.zeros(s.n, np.int8)
+        wall = s.phase == WALL
+        idx = -1 - s.tag[wall]
+        ok = (idx >= 0) & (idx < self.fixed.size)
+        wf[np.flatnonzero(wall)[ok]] = self.fixed[idx[ok]]
+        self.wall_fixed = wf
+        if self.rate.shape[0] != s.n:
+            self.rate = np.zeros(s.n)
+            self.t_ghost = np.zeros(s.n)
+
+    def advance(self, s, nl, par, dt: float) -> None:
+        """Conduct for dt, then update temperatures and phases from the enthalpy (in place)."""
+        if self.wall_fixed.shape[0] != s.n:
+            self.reorder(s)
+        conduct(self.form, s, nl, par, self.wall_fixed, dt, self.rate, self.t_ghost)
+        self.update_phases(s)
+
+    def update_phases(self, s) -> None:
+        if self.pc is None:
+            phase_change.update_single_phase(s.enthalpy, s.T, s.phase, s.cp)
+        else:
+            pc = self.pc
+            phase_change.update(s.enthalpy, s.T, s.phase, s.v, s.k, s.cp, pc.melting_point_C, pc.latent_heat,
+                                pc.solid_conductivity, pc.solid_specific_heat, self.k_liquid, self.c_liquid,
+                                pc.melting)
