@@ -160,7 +160,8 @@ class InclinedPlane:
     def push_out(self, x: np.ndarray, t: float) -> int:
         bad = np.flatnonzero(self.inside(x, t))
         if bad.size:
-            n = (x[bad] - self.origin) @ self.normal
+            # onto the surface and a hair above it (rounding must not leave n < 0)
+            n = (x[bad] - self.origin) @ self.normal - 1e-6 * self.dx
             x[bad] -= n[:, None] * self.normal
         return int(bad.size)
 

@@ -397,6 +397,9 @@ class Simulation:
             sel = sel[np.argsort(s.id[sel], kind="stable")]
             name = f"frames/frame_{self.frame:05d}.vtu"
             vtk.write_vtu(self.out / name, s.x[sel], self.point_data(sel))
+            if self.frame == 0 and not self.cfg.output.include_walls:
+                wall = np.flatnonzero(s.phase == WALL)   # once, for pictures (walls do not move)
+                vtk.write_vtu(self.out / "frames" / "walls.vtu", s.x[wall], self.point_data(wall))
             self.pvd.append((self.t, name))
             vtk.write_pvd(self.out / "particles.pvd", self.pvd)
         self.frame += 1

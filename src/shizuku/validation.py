@@ -240,15 +240,6 @@ def check_oscillating_drop(quick, out):
     return c
 
 
-def _not_implemented(name, reference, target, where):
-    def fn(quick, out):
-        c = Check(name, reference, target)
-        c.status = "not implemented"
-        c.measured = f"not implemented yet ({where})"
-        return c
-    return fn
-
-
 def check_collision(quick, out):
     c = Check("droplet-collision", "volume, final radius 1.26 mm, final aspect ratio", "within 1 %, 3 %, 5 %")
     if quick:
@@ -271,13 +262,67 @@ def check_collision(quick, out):
     return c
 
 
+def check_conduction(quick, out):
+    c = Check("heat conduction", "semi-infinite slab, T = T_s + (T_i - T_s) erf(x / 2 sqrt(alpha t))", "< 2 %")
+    res = _run_case("conduction-slab", {} if quick else {"numerics.dx": 2.5e-4}, out / "conduction-slab")
+    s = res.summary
+    c.measured = (f"max |T - T_ref| = {100 * s['temperature_max_error']:.2f} % of |T_i - T_s| (rms "
+                  f"{100 * s['temperature_rms_error']:.2f} %) at t = {s['time']:.4g} s, diffusion length "
+                  f"{1e3 * s['diffusion_length']:.2f} mm")
+    c.error = s["temperature_max_error"]
+    c.passed = s["temperature_max_error"] < 0.02
+    x0, t_s, t_i = analysis._slab_setup(res.config)
+    liq = res.state.phase == 0
+    c.plot = _plot_xy(out / "conduction_slab.png", res.state.x[liq, 0] - x0, res.state.T[liq],
+                      lambda x: analysis.slab_temperature(x, s["time"], t_s, t_i, s["thermal_diffusivity"]),
+                      "x from the wall [m]", "T [degC]")
+    return c
+
+
+def check_stefan(quick, out):
+    c = Check("solidification", "two-phase Stefan problem, Neumann solution for the front", "front within 5 %")
+    res = _run_case("stefan", {} if quick else {"numerics.dx": 2.5e-4}, out / "stefan")
+    s = res.summary
+    c.measured = (f"front {1e3 * s['front_position_1']:.3f} mm vs {1e3 * s['front_reference_1']:.3f} mm at "
+                  f"t = {s['front_time_1']:.4g} s ({100 * s['front_error_1']:+.2f} %), {1e3 * s['front_position_2']:.3f} mm "
+                  f"vs {1e3 * s['front_reference_2']:.3f} mm at t = {s['front_time_2']:.4g} s "
+                  f"({100 * s['front_error_2']:+.2f} %); worst over {s['front_checked_times']} output times "
+                  f"{100 * s['front_error_max']:.2f} %; lambda = {s['neumann_lambda']:.4f}")
+    c.error = max(abs(s["front_error_1"]), abs(s["front_error_2"]))
+    c.passed = c.error < 0.05
+    ref = analysis.stefan_reference(res.config)
+    d = res.diagnostics
+    t = np.asarray(d["time"], float)
+
+    def draw(ax):
+        ax.plot(t, np.asarray(d["front_position"], float), "o", ms=3, label="shizuku")
+        ts = np.linspace(0, t.max(), 200)
+        ax.plot(ts, 2 * ref["lambda"] * np.sqrt(ref["alpha_solid"] * ts), "k-", label="Neumann")
+    c.plot = _plot(out / "stefan_front.png", "t [s]", "front position [m]", draw)
+    return c
+
+
+def check_energy(quick, out):
+    c = Check("energy", "insulated box with phase change: total enthalpy", "drift < 0.1 %")
+    res = _run_case("heat-energy", {}, out / "heat-energy")
+    s = res.summary
+    c.measured = (f"max |E(t) - E(0)| / |E(0)| = {s['enthalpy_drift_max']:.2e} over {s['time']:.4g} s; solid particles "
+                  f"{s['n_solid_initial']} -> {s['n_solid_max']} (froze) -> {s['n_solid_final']} (re-melted)")
+    c.error = s["enthalpy_drift_max"]
+    c.passed = (s["enthalpy_drift_max"] < 1e-3 and s["n_solid_max"] > s["n_solid_initial"]
+                and s["n_solid_final"] < s["n_solid_initial"])
+    d = res.diagnostics
+    t = np.asarray(d["time"], float)
+    e = np.asarray(d["total_enthalpy"], float)
+    c.plot = _plot_series(out / "energy_drift.png", t, (e - e[0]) / abs(e[0]), 0.0, "t [s]", "(E - E0) / |E0|")
+    return c
+
+
 CHECKS = [
     check_kernel, check_neighbours, check_hydrostatic, check_poiseuille, check_curvature, check_static_drop,
     check_oscillating_drop,
     check_collision,
-    _not_implemented("heat conduction", "semi-infinite slab, erf solution", "< 2 %", "issue 4"),
-    _not_implemented("solidification", "two-phase Stefan problem, Neumann solution", "front within 5 %", "issue 4"),
-    _not_implemented("energy", "insulated box with phase change: total enthalpy", "drift < 0.1 %", "issue 4"),
+    check_conduction, check_stefan, check_energy,
 ]
 
 

@@ -94,16 +94,27 @@ def render(run_dir: Path, *, color: str = "Tag", times: list[float] | None = Non
         clim = (float(np.nanmin(vals)), float(np.nanmax(vals))) if vals.size else (0.0, 1.0)
         if clim[0] == clim[1]:
             clim = (clim[0] - 0.5, clim[1] + 0.5)
-    bounds = _bounds([first, last], walls != "hidden")
+    bounds = _bounds([first, last])
+    static_walls = run_dir / "frames" / "walls.vtu"   # written once when the frames omit the walls
+    wall_mesh = pv.read(static_walls) if static_walls.exists() else None
+    stripes = color == "Tag" and np.unique(_scalar(liq0, "Tag")).size > 2
+    if stripes:
+        clim = (0.0, 1.0)
     pngs = []
 
     def draw(t, path, target, size=size):
         mesh = pv.read(path)
         p = pv.Plotter(off_screen=True, window_size=size)
         p.set_background("white")
-        liq = _liquid(mesh)
+        liq = _phase(mesh, 0)
+        solid = _phase(mesh, 1)
+        if color != "Tag" and solid.n_points:    # solids share the colour scale; with Tag they get their own colour
+            liq = _liquid(mesh)
+            solid = None
         if liq.n_points:
             sc = _scalar(liq, color)
+            if stripes:
+                sc = np.mod(sc, 2.0)    # bands: alternate two colours
             liq.point_data["_c"] = sc
             p.add_mesh(liq, scalars="_c", render_points_as_spheres=True, point_size=_point_size(liq0, bounds, size),
                        cmap="viridis" if color != "Tag" else "coolwarm", clim=clim, show_scalar_bar=True,
@@ -111,8 +122,15 @@ def render(run_dir: Path, *, color: str = "Tag", times: list[float] | None = Non
                                         "color": "black", "position_x": 0.88, "position_y": 0.15,
                                         "height": 0.7, "width": 0.06, "fmt": "%.3g"},
                        smooth_shading=True)
-        if walls != "hidden" and "Phase" in mesh.point_data:
-            wall = mesh.extract_points(np.asarray(mesh.point_data["Phase"]).ravel() == 2, adjacent_cells=False)
+        if solid is not None and solid.n_points:
+            p.add_mesh(solid, color="#4a7fb5", render_points_as_spheres=True,
+                       point_size=_point_size(liq0, bounds, size), smooth_shading=True, label="solid")
+            p.add_text("blue: solid", position="lower_left", color="#4a7fb5", font_size=11)
+        if walls != "hidden":
+            wall = _phase(mesh, 2)
+            if wall.n_points == 0 and wall_mesh is not None:
+                wall = wall_mesh
+            wall = _clip(wall, bounds)
             if wall.n_points:
                 p.add_mesh(wall, color="grey", opacity=0.12, render_points_as_spheres=True,
                            point_size=max(2, _point_size(liq0, bounds, size) // 2))
@@ -151,9 +169,26 @@ def render(run_dir: Path, *, color: str = "Tag", times: list[float] | None = Non
 
 
 def _liquid(mesh):
+    """Liquid and solid particles (everything but walls)."""
     if "Phase" not in mesh.point_data:
         return mesh
     return mesh.extract_points(np.asarray(mesh.point_data["Phase"]).ravel() != 2, adjacent_cells=False)
+
+
+def _phase(mesh, phase: int):
+    if "Phase" not in mesh.point_data:
+        return mesh if phase == 0 else mesh.extract_points(np.zeros(mesh.n_points, bool), adjacent_cells=False)
+    return mesh.extract_points(np.asarray(mesh.point_data["Phase"]).ravel() == phase, adjacent_cells=False)
+
+
+def _clip(mesh, bounds):
+    """The points of ``mesh`` inside the picture's bounds (a long slope is cut to what is shown)."""
+    if mesh.n_points == 0:
+        return mesh
+    pts = np.asarray(mesh.points)
+    lo = np.array(bounds[0::2])
+    hi = np.array(bounds[1::2])
+    return mesh.extract_points(np.all((pts >= lo) & (pts <= hi), axis=1), adjacent_cells=False)
 
 
 def _scalar(mesh, name):
@@ -161,15 +196,19 @@ def _scalar(mesh, name):
     return np.linalg.norm(a, axis=1) if a.ndim == 2 else a.ravel().astype(float)
 
 
-def _bounds(meshes, with_walls: bool):
+def _bounds(meshes, pad: float = 0.1):
+    """Box around the liquid and solid of the given frames, padded by ``pad`` of its largest side."""
     lo = np.full(3, np.inf)
     hi = np.full(3, -np.inf)
     for m in meshes:
-        pts = np.asarray(m.points if with_walls else _liquid(m).points)
+        pts = np.asarray(_liquid(m).points)
         if pts.size:
             lo = np.minimum(lo, pts.min(axis=0))
             hi = np.maximum(hi, pts.max(axis=0))
-    return [lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]]
+    if not np.all(np.isfinite(lo)):
+        lo, hi = np.zeros(3), np.ones(3)
+    d = pad * float(np.max(hi - lo))
+    return [lo[0] - d, hi[0] + d, lo[1] - d, hi[1] + d, lo[2] - d, hi[2] + d]
 
 
 def _point_size(liq, bounds, size) -> int:
@@ -191,7 +230,15 @@ CASE_PLOTS = {
                 ("spread", ["spread_diameter"], "spread diameter [m]"),
                 ("pressure_inside", ["pressure_inside"], "mean P inside the drop [Pa]")],
     "dam-break": [],
+    "film": [("front", ["front_position"], "front position along the slope [m]"),
+             ("front_width", ["front_width"], "front width across the slope [m]"),
+             ("front_streams", ["front_streams"], "separate streams at the front [-]")],
+    "stefan": [("front", ["front_position"], "frozen depth [m]")],
 }
+# plots of every run with heat transfer (columns present only then)
+THERMAL_PLOTS = [("temperature", ["temperature_min", "temperature_mean_liquid", "temperature_max"], "T [degC]"),
+                 ("solid_fraction", ["solid_fraction"], "solid fraction [-]"),
+                 ("enthalpy", ["total_enthalpy"], "total enthalpy sum m h [J]")]
 
 
 def plot(run_dir: Path, out_dir: Path | None = None) -> list[str]:
@@ -247,7 +294,7 @@ def plot(run_dir: Path, out_dir: Path | None = None) -> list[str]:
     ax.set_ylabel("kinetic energy [J]")
     save(fig, "energy")
 
-    for name, cols, label in CASE_PLOTS.get(_analysis(run_dir), []):
+    for name, cols, label in CASE_PLOTS.get(_analysis(run_dir), []) + THERMAL_PLOTS:
         present = [c for c in cols if c in d]
         if not present:
             continue

@@ -13,7 +13,7 @@ from shizuku.io.diagnostics import SPEC_COLUMNS
 from shizuku.io.vtk import read_pvd
 
 POINT_ARRAYS = ["Velocity", "Pressure", "Density", "Temperature", "Phase", "Id", "Tag"]
-COARSE = {"dam-break": {"numerics.dx": 0.01}}
+COARSE = {"dam-break": {"numerics.dx": 0.01}, "film-solidification": {"numerics.dx": 1.0e-3}}
 
 
 @pytest.mark.parametrize("name", sorted(builtin_cases()))
@@ -28,8 +28,11 @@ def test_case_runs_a_few_steps(name, tmp_path):
     mesh = meshio.read(tmp_path / entries[-1][1])
     for a in POINT_ARRAYS:
         assert a in mesh.point_data, a
-    n0 = res.summary["n_particles"]
+    n0 = res.summary["n_particles"] if cfg.output.include_walls else res.summary["n_liquid"] + res.summary["n_solid"]
     assert mesh.points.shape[0] == n0
+    if not cfg.output.include_walls:
+        walls = meshio.read(tmp_path / "frames" / "walls.vtu")
+        assert walls.points.shape[0] == res.summary["n_wall"]
     cols = res.diagnostics
     for c in SPEC_COLUMNS:
         assert c in cols, c

@@ -17,7 +17,7 @@ def test_validate_quick_lists_every_check(tmp_path):
     assert len(rows) == len(CHECKS) == 11
     by = {c["name"]: c for c in rows}
     for name in ("kernel", "neighbour search", "hydrostatic tank at rest", "Poiseuille flow (periodic)",
-                 "curvature of a sphere and an ellipsoid"):
+                 "curvature of a sphere and an ellipsoid", "heat conduction", "solidification", "energy"):
         assert by[name]["status"] == "pass", by[name]
     md = (tmp_path / "report.md").read_text()
     assert all(c["name"] in md for c in rows)
