@@ -140,6 +140,9 @@ class BoxBody(_Section):
                                            "until they melt (phase_change)")
     stripes: float = _f(0.0, "m", "if > 0, Tag = tag + the index of the band of this width along x that a particle starts "
                         "in (stripe colouring)", ge=0.0)
+    tilt_deg: float = _f(0.0, "deg", "rotation about the y axis through `pivot`; positive turns the +x side downward "
+                         "(the sense of an inclined plane)", ge=-90.0, le=90.0)
+    pivot: Vec3 = _f((0.0, 0.0, 0.0), "m", "a point on the tilt axis (parallel to y)")
 
 
 class SphereBody(_Section):
@@ -159,6 +162,22 @@ class SphereBody(_Section):
 
 Body = Annotated[Union[BoxBody, SphereBody], Field(discriminator="shape")]
 
+
+def tilt_matrix(deg: float) -> np.ndarray:
+    """Rotation about y that turns +x toward -z by ``deg`` (x -> (cos, 0, -sin))."""
+    a = math.radians(deg)
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def box_extent(b) -> tuple[np.ndarray, np.ndarray]:
+    """Axis-aligned bounds of a (possibly tilted) box body or wall inside [m]."""
+    lo, hi = np.asarray(b.lo, float), np.asarray(b.hi, float)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    piv = np.asarray(b.pivot, float)
+    w = piv + (corners - piv) @ tilt_matrix(b.tilt_deg).T
+    return w.min(axis=0), w.max(axis=0)
+
 FACES = ("-x", "+x", "-y", "+y", "-z", "+z")
 
 
@@ -169,6 +188,9 @@ class BoxWall(_Section):
     open: list[Literal["-x", "+x", "-y", "+y", "-z", "+z"]] = _f([], "-", "faces without a wall, e.g. ['+z'] for an open tank")
     gate: Literal["", "-x", "+x", "-y", "+y", "-z", "+z"] = _f("", "-", "face whose wall is removed at gate_open_time ('' = none)")
     gate_open_time: float = _f(0.0, "s", "time at which the gate wall is removed", ge=0.0)
+    tilt_deg: float = _f(0.0, "deg", "rotation about the y axis through `pivot`; positive turns the +x side downward "
+                         "(the sense of an inclined plane)", ge=-90.0, le=90.0)
+    pivot: Vec3 = _f((0.0, 0.0, 0.0), "m", "a point on the tilt axis (parallel to y)")
     temperature_C: float = _f(20.0, "degC", "wall temperature (held fixed when thermal = 'fixed')")
     thermal: Literal["fixed", "adiabatic"] = _f("fixed", "-", "'fixed': the wall is a heat reservoir at temperature_C; "
                                                "'adiabatic': it exchanges no heat")
@@ -260,7 +282,7 @@ class Config(_Section):
         if d.lo is not None and d.hi is not None:
             for i, b in enumerate(self.body):
                 blo, bhi = ((np.asarray(b.center) - b.radius, np.asarray(b.center) + b.radius)
-                            if isinstance(b, SphereBody) else (np.asarray(b.lo), np.asarray(b.hi)))
+                            if isinstance(b, SphereBody) else box_extent(b))
                 for ax in range(3):
                     if not d.periodic[ax] and (blo[ax] < d.lo[ax] - 1e-12 or bhi[ax] > d.hi[ax] + 1e-12):
                         raise ValueError(f"body[{i}] reaches outside the domain on the {'xyz'[ax]} axis "

@@ -54,10 +54,27 @@ def conform_sphere(x: np.ndarray, center, radius: float, dx: float) -> np.ndarra
     return out
 
 
+class Tilt:
+    """World <-> local frame of a box tilted about the y axis through a pivot (config.tilt_matrix)."""
+
+    def __init__(self, deg: float, pivot):
+        self.R = C.tilt_matrix(deg)
+        self.pivot = np.asarray(pivot, float)
+        self.identity = deg == 0.0
+
+    def world(self, p: np.ndarray) -> np.ndarray:
+        return p if self.identity else self.pivot + (p - self.pivot) @ self.R.T
+
+    def local(self, x: np.ndarray) -> np.ndarray:
+        return x if self.identity else self.pivot + (x - self.pivot) @ self.R
+
+
 class BoxContainer:
-    """A container whose inside is [lo, hi]; wall layers fill the shell around it except on open faces."""
+    """A container whose inside is [lo, hi] (in its own frame, tilted by ``tilt_deg`` about y);
+    wall layers fill the shell around it except on open faces."""
 
     def __init__(self, spec: C.BoxWall, dx: float, layers: int):
+        self.tilt = Tilt(spec.tilt_deg, spec.pivot)
         self.lo = np.asarray(spec.lo, float)
         self.hi = np.asarray(spec.hi, float)
         self.open = set(spec.open)
@@ -98,10 +115,11 @@ class BoxContainer:
         release = np.full(p.shape[0], np.inf)
         if self.gate:
             release[self._gate_region(p, {k: v[shell] for k, v in faces.items()})] = self.gate_open_time
-        return p, release
+        return self.tilt.world(p), release
 
     def inside(self, x: np.ndarray, t: float) -> np.ndarray:
         """Points inside this container's solid shell (the region its wall particles fill)."""
+        x = self.tilt.local(x)
         t_ = self.layers * self.dx
         within = np.all((x > self.lo - t_) & (x < self.hi + t_), axis=1)
         shell, faces = self._shell(x)
@@ -118,18 +136,19 @@ class BoxContainer:
         bad = np.flatnonzero(self.inside(x, t))
         if bad.size == 0:
             return 0
-        p = x[bad]
+        p = self.tilt.local(x[bad])
         for k in range(3):
             for side, face in (("-", f"-{'xyz'[k]}"), ("+", f"+{'xyz'[k]}")):
                 if face in self.open:
                     continue
+                eps = 1e-6 * self.dx   # a hair inside, so the frame round trip cannot leave it in the wall
                 if side == "-":
                     m = p[:, k] < self.lo[k]
-                    p[m, k] = self.lo[k]
+                    p[m, k] = self.lo[k] + eps
                 else:
                     m = p[:, k] > self.hi[k]
-                    p[m, k] = self.hi[k]
-        x[bad] = p
+                    p[m, k] = self.hi[k] - eps
+        x[bad] = self.tilt.world(p)
         return int(bad.size)
 
 
@@ -177,7 +196,7 @@ def body_points(b, dx: float) -> np.ndarray:
     if isinstance(b, C.SphereBody):
         pts = lattice_sphere(b.center, b.radius, dx)
         return conform_sphere(pts, b.center, b.radius, dx) if b.surface == "conformed" else pts
-    return lattice_box(b.lo, b.hi, dx)
+    return Tilt(b.tilt_deg, b.pivot).world(lattice_box(b.lo, b.hi, dx))
 
 
 def mode2_velocity(x: np.ndarray, center, radius: float, speed: float) -> np.ndarray:
@@ -206,8 +225,10 @@ def initial_enthalpy(cfg: C.Config, T: np.ndarray, phase: np.ndarray, cp: np.nda
 
 
 def stripe_tags(x: np.ndarray, b, dx: float) -> np.ndarray:
-    """tag + index of the band of width ``b.stripes`` along x a point starts in (0-based from the body's lo)."""
-    return (b.tag + np.floor((x[:, 0] - b.lo[0]) / b.stripes + 1e-9)).astype(np.int32)
+    """tag + index of the band of width ``b.stripes`` along the body's own x a point starts in
+    (0-based from the body's lo)."""
+    xl = Tilt(b.tilt_deg, b.pivot).local(x)
+    return (b.tag + np.floor((xl[:, 0] - b.lo[0]) / b.stripes + 1e-9)).astype(np.int32)
 
 
 def build_state(cfg: C.Config, walls: list) -> ParticleState:

@@ -67,3 +67,31 @@ def test_overlapping_wall_is_an_error():
     }, "t")
     with pytest.raises(CaseError, match="overlaps the liquid"):
         geometry.build_state(cfg, geometry.build_walls(cfg))
+
+
+def test_tilted_tank_and_liquid_rotate_together():
+    """tilt_deg turns a box wall and a box body rigidly about y through the pivot: same counts,
+    pairwise distances kept, no overlap, and the non-penetration guard works in the tilted frame."""
+    import shizuku
+    from shizuku import geometry
+
+    base = ["numerics.dx=1e-3"]
+    tilt = ["body.0.tilt_deg=12", "wall.0.tilt_deg=12", "body.0.pivot=[0.0, 0.0, 0.0]", "wall.0.pivot=[0.0, 0.0, 0.0]"]
+    cfg0 = shizuku.load_case("film-solidification", base)
+    cfg1 = shizuku.load_case("film-solidification", base + tilt)
+    s0 = geometry.build_state(cfg0, geometry.build_walls(cfg0))
+    w1 = geometry.build_walls(cfg1)
+    s1 = geometry.build_state(cfg1, w1)
+    l0, l1 = s0.x[s0.phase == 0], s1.x[s1.phase == 0]
+    assert l0.shape == l1.shape
+    assert np.allclose(np.linalg.norm(l1, axis=1), np.linalg.norm(l0, axis=1))   # rotation about the origin
+    a = np.radians(12)
+    assert np.allclose(l1[:, 0], l0[:, 0] * np.cos(a) + l0[:, 2] * np.sin(a))
+    assert np.array_equal(np.unique(s1.tag[s1.phase == 0]), np.arange(8))      # stripes in the tank's frame
+    tank0 = s0.x[s0.tag == -1]
+    tank1 = s1.x[s1.tag == -1]
+    assert tank0.shape == tank1.shape
+    assert not w1[0].inside(l1, 0.0).any()
+    x = l1 - np.array([0.0, 0.0, 1.5e-3])       # push the liquid down into the tilted floor
+    moved = w1[0].push_out(x, 0.0)
+    assert moved > 0 and not w1[0].inside(x, 0.0).any()
