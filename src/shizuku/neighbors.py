@@ -84,28 +84,28 @@ def _pairs(x, need, cell_start, ncell, lo, inv_cell, periodic, box, r2, counts, 
             if not write:
                 counts[i] = 0
             continue
-        ci = np.empty(3, np.int64)
-        for k in range(3):
-            j = int(np.floor((x[i, k] - lo[k]) * inv_cell[k]))
-            ci[k] = min(max(j, 0), ncell[k] - 1)
+        # cell of i, clamped (scalars: no allocation inside the parallel loop)
+        c0 = min(max(int(np.floor((x[i, 0] - lo[0]) * inv_cell[0])), 0), ncell[0] - 1)
+        c1 = min(max(int(np.floor((x[i, 1] - lo[1]) * inv_cell[1])), 0), ncell[1] - 1)
+        c2 = min(max(int(np.floor((x[i, 2] - lo[2]) * inv_cell[2])), 0), ncell[2] - 1)
         cnt = 0
         pos = offsets[i] if write else 0
         for da in range(-1, 2):
-            a = ci[0] + da
+            a = c0 + da
             if a < 0 or a >= ncell[0]:
                 if periodic[0]:
                     a %= ncell[0]
                 else:
                     continue
             for db in range(-1, 2):
-                b = ci[1] + db
+                b = c1 + db
                 if b < 0 or b >= ncell[1]:
                     if periodic[1]:
                         b %= ncell[1]
                     else:
                         continue
                 for dc in range(-1, 2):
-                    c = ci[2] + dc
+                    c = c2 + dc
                     if c < 0 or c >= ncell[2]:
                         if periodic[2]:
                             c %= ncell[2]
@@ -194,3 +194,46 @@ def brute_force(x: np.ndarray, radius: float, box: np.ndarray) -> list[set[int]]
     r2 = np.einsum("ijk,ijk->ij", d, d)
     np.fill_diagonal(r2, np.inf)
     return [set(np.flatnonzero(row < radius * radius).tolist()) for row in r2]
+
+
+@njit(cache=True)
+def _with_wall_lists(start, nbr, is_wall):
+    """CSR lists of the material particles plus, for every wall particle that appears in them,
+    the list of the material particles it neighbours (the transpose: lists are symmetric, so no
+    distance test is needed).  Wall rows hold no wall neighbours: every kernel that runs over a
+    wall particle's list (pressure and ghost extrapolation) reads only liquid and solid ones."""
+    n = start.shape[0] - 1
+    counts = np.zeros(n, np.int64)
+    for a in range(n):
+        if is_wall[a]:
+            continue
+        counts[a] = start[a + 1] - start[a]
+        for k in range(start[a], start[a + 1]):
+            b = nbr[k]
+            if is_wall[b]:
+                counts[b] += 1
+    off = np.zeros(n + 1, np.int64)
+    for a in range(n):
+        off[a + 1] = off[a] + counts[a]
+    out = np.empty(off[n], np.int32)
+    fill = np.zeros(n, np.int64)
+    for a in range(n):
+        if is_wall[a]:
+            continue
+        p = off[a]
+        for k in range(start[a], start[a + 1]):
+            b = nbr[k]
+            out[p] = b
+            p += 1
+            if is_wall[b]:
+                out[off[b] + fill[b]] = a
+                fill[b] += 1
+    return off, out
+
+
+def build_material_and_wall_lists(x: np.ndarray, is_wall: np.ndarray, grid: Grid, cell_start: np.ndarray,
+                                  radius: float, periodic, box: np.ndarray) -> NeighborList:
+    """Full lists for liquid and solid particles, transposed lists for the wall particles near them."""
+    nl = build_lists(x, ~is_wall, grid, cell_start, radius, periodic, box)
+    start, nbr = _with_wall_lists(nl.start, nl.nbr, is_wall)
+    return NeighborList(start, nbr, radius, nl.x_built)

@@ -220,14 +220,10 @@ class Simulation:
         radius = (2.0 + self.cfg.numerics.skin) * self.par.h
         order, grid, cell_start = neighbors.sort_order(s.x, radius, self.lo, self.hi, per)
         s.permute(order)
-        # lists for liquid/solid particles, then also for the wall particles next to them (their
-        # pressure and ghost velocity are extrapolated from the liquid); far walls need none
-        need = s.phase != WALL
-        nl = neighbors.build_lists(s.x, need, grid, cell_start, radius, per, self.par.box)
-        near = np.zeros(s.n, np.bool_)
-        near[nl.nbr] = True
-        need |= near & (s.phase == WALL)
-        self.nl = neighbors.build_lists(s.x, need, grid, cell_start, radius, per, self.par.box)
+        # lists for liquid/solid particles, and for the wall particles next to them (their
+        # pressure and ghost values are extrapolated from the liquid); far walls need none
+        self.nl = neighbors.build_material_and_wall_lists(s.x, s.phase == WALL, grid, cell_start, radius, per,
+                                                          self.par.box)
         self.ws = Workspace.ensure(self.ws, s.n)
         if self.heat is not None:
             self.heat.reorder(s)

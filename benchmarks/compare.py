@@ -1,0 +1,338 @@
+"""Side-by-side 3D dam break: shizuku against PySPH (WCSPH, SISPH) and SPlisHSPlasH (DFSPH).
+
+    python benchmarks/compare.py [--dx 0.005] [--end-time 0.15] [--threads 1 2] [--repeats 2]
+
+Same column (0.1 x 0.05 x 0.1 m) in the same closed box (0.4 x 0.05 x 0.2 m), same spacing, end
+time, gravity and viscosity (water, nu = 1e-6 m^2/s) in every code.  The peers are installed
+from PyPI into their own virtual environment (``benchmarks/.peers``, created on first use; never
+a dependency of shizuku).  Runs are interleaved (A B C D A B C D ...) so that machine noise hits
+every code alike.  Each run reports particles, steps, wall seconds of the time stepping (set-up,
+compilation and boundary-map generation excluded), particle-steps/s, wall seconds per simulated
+second, the density error at the end (max and mean over the fluid of the compression
+max(rho/rho0 - 1, 0); a free surface's kernel deficit is not counted) and the
+front position (largest x of the fluid, m).  Results: ``benchmarks/results/compare.json`` and
+the table in ``benchmarks/RESULTS.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+PEERS = HERE / ".peers"
+PRELOAD = "/lib/x86_64-linux-gnu/libGLdispatch.so.0"   # pysplishsplash's GL dispatch, needed on headless Debian
+# SPlisHSPlasH's own DamBreakModel scene (its data/Scenes): the scene behind the peer figures in
+# our issue (6,859 particles at its spacing); 1 m column, 4 x 1.5 x 3 m box (x, depth y, height z)
+BOX = (4.0, 1.5, 3.0)           # inside of the closed box [m]
+COLUMN = (1.0, 1.0, 1.0)        # water column in the corner x = 0, y = 0, z = 0 [m]
+NU = 1.0e-6
+RHO0 = 1000.0
+G = 9.81
+
+
+def ensure_peers() -> Path:
+    """The peers' virtual environment with pysph and pysplishsplash (built/installed once)."""
+    py = PEERS / "bin" / "python"
+    if not py.exists():
+        subprocess.run([sys.executable, "-m", "venv", str(PEERS)], check=True)
+    probe = "import pysph, pysplishsplash"
+    env = dict(os.environ, LD_PRELOAD=PRELOAD) if os.path.exists(PRELOAD) else dict(os.environ)
+    if subprocess.run([str(py), "-c", probe], env=env, capture_output=True).returncode != 0:
+        print("installing the peers (pysph builds from source, ~5 min) ...", flush=True)
+        subprocess.run([str(py), "-m", "pip", "install", "-q", "cython", "mako", "numpy", "pysph", "pysplishsplash"],
+                       check=True)
+    return py
+
+
+# -- the three programs, each printing one JSON line -----------------------------------------------
+
+SHIZUKU = r'''
+import json, sys, time
+import numpy as np
+import shizuku
+from shizuku.run import Simulation
+dx, T = float(sys.argv[1]), float(sys.argv[2])
+cfg = shizuku.load_case("dam-break", overrides={"numerics.dx": dx, "fluid.viscosity": %(mu)r,
+                                               "body.0.hi": list(%(column)r), "wall.0.hi": list(%(box)r)})
+sim = Simulation(cfg, None)
+sim.initialise()
+sim.next_output = 1e9
+sim.do_step(T)                     # compile / warm the caches: not timed
+t0, s0, sw0 = sim.t, sim.step, sim.stats["sweeps_total"]
+w0 = time.perf_counter()
+while sim.t < T * (1 - 1e-12):
+    sim.do_step(T)
+wall = time.perf_counter() - w0
+s = sim.state
+liq = s.phase == 0
+err = np.maximum(s.rho[liq] / 1000.0 - 1.0, 0.0)   # compression (free-surface deficit is no error)
+%(front)s
+print(json.dumps({"particles": int(liq.sum()), "steps": sim.step - s0, "wall": wall, "sim_time": sim.t - t0,
+                  "density_error_max": float(np.max(np.abs(err))), "density_error_mean": float(np.mean(np.abs(err))),
+                  **front(s.x[liq]),
+                  "sweeps_mean": (sim.stats["sweeps_total"] - sw0) / max(sim.step - s0, 1)}))
+'''
+
+PYSPH = r'''
+import json, sys, time
+import numpy as np
+from pysph.base.kernels import CubicSpline
+from pysph.base.utils import get_particle_array
+from pysph.solver.application import Application
+from pysph.sph.scheme import WCSPHScheme, SchemeChooser
+from pysph.sph.isph.sisph import SISPHScheme
+
+dx, T, scheme = float(sys.argv[1]), float(sys.argv[2]), sys.argv[3]
+L, W, H = %(box)r
+cw, cd, ch = %(column)r
+rho0, nu, g = %(rho0)r, %(nu)r, %(g)r
+hdx = 1.2
+h = hdx * dx
+vref = (2 * g * ch) ** 0.5
+c0 = 10 * vref
+layers = 3
+
+def lattice(lo, hi):
+    ax = [np.arange(l + dx / 2, u, dx) for l, u in zip(lo, hi)]
+    X, Y, Z = np.meshgrid(*ax, indexing="ij")
+    return X.ravel(), Y.ravel(), Z.ravel()
+
+class DamBreak(Application):
+    def create_particles(self):
+        x, y, z = lattice((0, 0, 0), (cw, cd, ch))
+        m = rho0 * dx ** 3
+        fluid = get_particle_array(name="fluid", x=x, y=y, z=z, m=m, h=h, rho=rho0)
+        t = layers * dx
+        bx, by, bz = lattice((-t, -t, -t), (L + t, W + t, H + t))
+        inside = (bx > 0) & (bx < L) & (by > 0) & (by < W) & (bz > 0) & (bz < H)
+        wall = get_particle_array(name="boundary", x=bx[~inside], y=by[~inside], z=bz[~inside], m=m, h=h, rho=rho0)
+        self.scheme.setup_properties([fluid, wall])
+        return [fluid, wall]
+
+    def create_scheme(self):
+        wcsph = WCSPHScheme(["fluid"], ["boundary"], dim=3, rho0=rho0, c0=c0, h0=h, hdx=hdx, gz=-g, alpha=0.1,
+                            beta=0.0, nu=nu)
+        sisph = SISPHScheme(fluids=["fluid"], solids=["boundary"], dim=3, nu=nu, c0=c0, rho0=rho0, alpha=0.0, gz=-g,
+                            tolerance=1e-3, internal_flow=False, hg_correction=True, gtvf=False, symmetric=True)
+        return SchemeChooser(default="wcsph", wcsph=wcsph, sisph=sisph)
+
+    def configure_scheme(self):
+        if self.options.scheme == "wcsph":
+            self.scheme.configure_solver(kernel=CubicSpline(dim=3), dt=0.25 * h / c0, tf=T, adaptive_timestep=False,
+                                         pfreq=10 ** 9)
+        else:
+            self.scheme.configure_solver(kernel=CubicSpline(dim=3), dt=0.25 * h / vref, tf=T, adaptive_timestep=False,
+                                         pfreq=10 ** 9)
+
+    def pre_step(self, solver):
+        if solver.count == 1:
+            self._t0 = time.perf_counter()
+            self._c0 = solver.count
+            self._s0 = solver.t
+
+app = DamBreak(fname="db")
+app.run(["--scheme", scheme, "--disable-output", "--openmp"] if %(openmp)r else ["--scheme", scheme, "--disable-output"])
+wall = time.perf_counter() - app._t0
+f = app.particles[0]
+err = np.maximum(f.rho / rho0 - 1.0, 0.0)   # compression (free-surface deficit is no error)
+%(front)sprint(json.dumps({"particles": int(f.get_number_of_particles()), "steps": int(app.solver.count - app._c0),
+                  "wall": wall, "sim_time": float(app.solver.t - app._s0),
+                  "density_error_max": float(np.max(np.abs(err))), "density_error_mean": float(np.mean(np.abs(err))),
+                  **front(np.column_stack([f.x, f.y, f.z]))}))
+'''
+
+SPLISH = r'''
+import json, os, sys, time
+import numpy as np
+import pysplishsplash as sph
+dx, T, scene = float(sys.argv[1]), float(sys.argv[2]), sys.argv[3]
+st = {"n": 0, "w0": None, "s0": 0.0, "out": None}
+base = sph.Exec.SimulatorBase()
+base.init(useGui=False, outputDir=os.path.dirname(scene), sceneFile=scene)
+
+%(front)s
+
+def cb():
+    """After every step: the first one (boundary set-up) is not timed; the last one is measured."""
+    tm = sph.TimeManager.getCurrent()
+    if st["w0"] is None:
+        st["w0"], st["s0"] = time.perf_counter(), tm.getTime()
+        return
+    st["n"] += 1
+    if tm.getTime() >= T * (1 - 1e-9):
+        wall = time.perf_counter() - st["w0"]
+        fm = sph.Simulation.getCurrent().getFluidModel(0)
+        n = fm.numActiveParticles()
+        rho = np.array([fm.getDensity(i) for i in range(n)])
+        err = np.maximum(rho / fm.getDensity0() - 1.0, 0.0)   # compression
+        pos = np.array([fm.getPosition(i) for i in range(n)])[:, [0, 2, 1]]   # its y is up
+        st["out"] = {"particles": int(n), "steps": st["n"], "wall": wall, "sim_time": float(tm.getTime() - st["s0"]),
+                     "density_error_max": float(np.max(np.abs(err))), "density_error_mean": float(np.mean(np.abs(err))),
+                     **front(pos)}
+        print(json.dumps(st["out"]), flush=True)
+
+base.setTimeStepCB(cb)
+base.run()
+'''
+
+
+FRONT = f'''
+def front(x):
+    """Front = largest x of the fluid inside the box; particles more than dx/2 outside it (through
+    a wall) are counted as escaped."""
+    tol = 0.5 * dx
+    inside = np.all((x >= -tol) & (x <= np.array({BOX!r}) + tol), axis=1)
+    return {{"front": float(x[inside, 0].max()), "escaped": int((~inside).sum())}}
+'''
+
+
+def splish_scene(dx: float, end_time: float, where: Path, grow: float = 0.5) -> Path:
+    """A DFSPH scene of the same dam break (y up in SPlisHSPlasH: our z is its y)."""
+    L, W, H = BOX
+    cw, cd, ch = COLUMN
+    scene = {
+        "Configuration": {
+            "particleRadius": dx / 2, "simulationMethod": 4, "gravitation": [0, -G, 0], "timeStepSize": 1e-3,
+            "cflMethod": 1, "cflFactor": 1, "cflMaxTimeStepSize": 5e-3,
+            "boundaryHandlingMethod": 2,   # volume maps (Bender et al. 2019), as in its DamBreakModel scene
+            "stopAt": end_time, "numberOfStepsPerRenderUpdate": 1,
+            "DFSPH": {"minIterations": 2, "maxIterations": 100, "maxError": 0.1, "maxIterationsV": 100,
+                      "maxErrorV": 0.1, "enableDivergenceSolver": True},
+        },
+        "Materials": [{"id": "Fluid", "density0": RHO0, "viscosityMethod": 1, "Standard viscosity": {"viscosity": NU}}],
+        "RigidBodies": [{
+            "geometryFile": str(PEERS / "bin" / "data" / "models" / "UnitBox.obj"),
+            "translation": [L / 2, H / 2, W / 2], "rotationAxis": [1, 0, 0], "rotationAngle": 0,
+            "scale": [L, H, W], "mapInvert": True, "mapThickness": 0.0,
+            "mapResolution": [int(4 * L / dx / 5) + 1, int(4 * H / dx / 5) + 1, int(4 * W / dx / 5) + 1],
+            "isDynamic": False, "isWall": True}],
+        # as in its own scene the block keeps a full spacing from the walls (touching them, the volume
+        # maps see it compressed and the column blows apart); same count and spacing as the others
+        "FluidBlocks": [{"denseMode": 0, "start": [grow * dx] * 3, "end": [cw + 2 * grow * dx, ch + 2 * grow * dx,
+                                                                           cd + 2 * grow * dx]}],
+    }
+    path = where / "dambreak_dfsph.json"
+    path.write_text(json.dumps(scene, indent=1))
+    return path
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, Python {platform.python_version()}"
+
+
+def run_one(code: str, py: str, args: list[str], threads: int, env_extra: dict) -> dict:
+    env = dict(os.environ, OMP_NUM_THREADS=str(threads), NUMBA_NUM_THREADS=str(threads), **env_extra)
+    t0 = time.perf_counter()
+    p = subprocess.run([py, "-c", code, *args], env=env, capture_output=True, text=True)
+    total = time.perf_counter() - t0
+    lines = [l for l in p.stdout.splitlines() if l.startswith("{")]
+    if p.returncode != 0 or not lines:
+        return {"error": (p.stderr or p.stdout)[-800:], "total_wall": total}
+    r = json.loads(lines[-1])
+    r["total_wall"] = total
+    r["particle_steps_per_s"] = r["particles"] * r["steps"] / r["wall"] if r["wall"] > 0 else 0.0
+    r["wall_per_simulated_s"] = r["wall"] / r["sim_time"] if r["sim_time"] > 0 else float("nan")
+    return r
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--dx", type=float, default=0.05, help="particle spacing [m] (0.05: 8000 fluid particles)")
+    ap.add_argument("--end-time", type=float, default=0.4, help="simulated time [s] (before the far-wall impact)")
+    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--only", nargs="+", default=None, help="subset of codes to run")
+    ap.add_argument("--out", type=Path, default=HERE / "results" / "compare.json")
+    ap.add_argument("--table-only", action="store_true", help="rewrite RESULTS.md from an existing --out JSON")
+    args = ap.parse_args()
+    if args.table_only:
+        write_results(json.loads(args.out.read_text()))
+        return
+    py_peer = str(ensure_peers())
+    preload = {"LD_PRELOAD": PRELOAD} if os.path.exists(PRELOAD) else {}
+    tmp = Path(tempfile.mkdtemp(prefix="shizuku-compare-"))
+    scene = splish_scene(args.dx, args.end_time, tmp)
+    fmt = dict(box=BOX, column=COLUMN, rho0=RHO0, nu=NU, g=G)
+    codes = {
+        "shizuku": (SHIZUKU % dict(fmt, mu=NU * RHO0, front=FRONT), sys.executable, [], {}),
+        "pysph-wcsph": (None, py_peer, ["wcsph"], {}),
+        "pysph-sisph": (None, py_peer, ["sisph"], {}),
+        "splishsplash-dfsph": (SPLISH % dict(front=FRONT), py_peer, [str(scene)], preload),
+    }
+    if args.only:
+        codes = {k: v for k, v in codes.items() if k in args.only}
+    results = []
+    for rep in range(args.repeats):
+        for threads in args.threads:
+            for name, (code, py, extra, env) in codes.items():
+                if code is None:
+                    code = PYSPH % dict(fmt, openmp=threads > 1, front=FRONT)
+                r = run_one(code, py, [str(args.dx), str(args.end_time), *extra], threads, env)
+                r.update(code=name, threads=threads, repeat=rep)
+                print(json.dumps(r), flush=True)
+                results.append(r)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    summary = {"machine": machine(), "dx": args.dx, "end_time": args.end_time, "runs": results}
+    args.out.write_text(json.dumps(summary, indent=1) + "\n")
+    write_results(summary)
+
+
+def write_results(summary: dict) -> None:
+    """benchmarks/RESULTS.md: the dam-break table (the droplet table is kept if present)."""
+    path = HERE / "RESULTS.md"
+    head = ("# Benchmarks\n\n## 3D dam break against PySPH and SPlisHSPlasH\n\n"
+            "Reproduce: `python benchmarks/compare.py` (installs the peers into `benchmarks/.peers` on first use).\n\n")
+    old = path.read_text() if path.exists() else ""
+    rest = old[old.index("\n## ", old.index("## 3D dam break") + 5):] if "## 3D dam break" in old and \
+        "\n## " in old[old.index("## 3D dam break") + 5:] else ""
+    text = head + table(summary) + "\n" + rest
+    print(table(summary))
+    path.write_text(text)
+
+
+def table(summary: dict) -> str:
+    """Markdown table: best of the repeats per code and thread count, with ratios to shizuku."""
+    best: dict = {}
+    for r in summary["runs"]:
+        if "error" in r:
+            continue
+        k = (r["code"], r["threads"])
+        if k not in best or r["wall"] < best[k]["wall"]:
+            best[k] = r
+    lines = [f"Machine: {summary['machine']}. Dam break, dx = {summary['dx']} m, end time {summary['end_time']} s; "
+             "best of the repeats; wall = time stepping only.", "",
+             "| code | threads | particles | steps | wall [s] | particle-steps/s | wall s per simulated s | "
+             "shizuku's wall/sim-s ÷ this | compression max / mean | front [m] | escaped |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for (code, th), r in sorted(best.items(), key=lambda kv: (kv[0][1], kv[0][0])):
+        ref = best.get(("shizuku", th))
+        ratio = f"{ref['wall_per_simulated_s'] / r['wall_per_simulated_s']:.2f}" if ref else "-"
+        lines.append(f"| {code} | {th} | {r['particles']} | {r['steps']} | {r['wall']:.2f} | "
+                     f"{r['particle_steps_per_s']:.3g} | {r['wall_per_simulated_s']:.3g} | {ratio} | "
+                     f"{100 * r['density_error_max']:.2f} % / {100 * r['density_error_mean']:.3f} % | {r['front']:.4f} | "
+                     f"{r.get('escaped', 0)} |")
+    failed = [r for r in summary["runs"] if "error" in r]
+    for r in failed:
+        lines.append(f"\n{r['code']} (threads {r['threads']}) failed: `{r['error'][-300:].strip()}`")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    main()
