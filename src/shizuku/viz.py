@@ -123,9 +123,9 @@ def render(run_dir: Path, *, color: str = "Tag", times: list[float] | None = Non
                                         "height": 0.7, "width": 0.06, "fmt": "%.3g"},
                        smooth_shading=True)
         if solid is not None and solid.n_points:
-            p.add_mesh(solid, color="#4a7fb5", render_points_as_spheres=True,
+            p.add_mesh(solid, color="#2b2b2b", render_points_as_spheres=True,
                        point_size=_point_size(liq0, bounds, size), smooth_shading=True, label="solid")
-            p.add_text("blue: solid", position="lower_left", color="#4a7fb5", font_size=11)
+            p.add_text("dark grey: solid", position="lower_left", color="#2b2b2b", font_size=11)
         if walls != "hidden":
             wall = _phase(mesh, 2)
             if wall.n_points == 0 and wall_mesh is not None:
