@@ -1,0 +1,89 @@
+"""How close the position correction's pair loops come to a tuned pair loop, in the same run.
+
+    python benchmarks/pair_ceiling.py [--dx 0.05] [--repeats 20]
+
+Builds the dam-break state of ``compare.py`` (8000 liquid particles at dx = 0.05 m), then times
+on the same neighbour lists:
+
+* ``ceiling`` — the leanest useful pair loop: rho_a = sum_b m_b W(r_ab) over the CSR lists
+  (numba, parallel, fastmath), nothing else;
+* ``density pass`` — the correction's fused density + convergence + pressure-increment pass;
+* ``shift pass`` — the correction's pressure-gradient displacement pass.
+
+Prints list entries per second for each and the ratio to the ceiling (issue 6 target: >= 60 %),
+for 1 and 2 threads.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+import shizuku
+from shizuku.kernels import pair_vector, w
+from shizuku.physics import pressure_correction as pc
+from shizuku.run import Simulation
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def ceiling_density(x, m, start, nbr, h, sigma, box, out):
+    r2max = 4.0 * h * h
+    for a in prange(x.shape[0]):
+        s = 0.0
+        for k in range(start[a], start[a + 1]):
+            b = nbr[k]
+            dx, dy, dz = pair_vector(x, x, a, b, box)
+            r2 = dx * dx + dy * dy + dz * dz
+            if r2 < r2max:
+                s += m[b] * w(np.sqrt(r2), h, sigma)
+        out[a] = s
+
+
+def timed(fn, repeats: int) -> float:
+    fn()
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        fn()
+    return (time.perf_counter() - t0) / repeats
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--dx", type=float, default=0.05)
+    ap.add_argument("--repeats", type=int, default=20)
+    args = ap.parse_args()
+    cfg = shizuku.load_case("dam-break", overrides={"numerics.dx": args.dx, "body.0.hi": [1.0, 1.0, 1.0],
+                                                    "wall.0.hi": [4.0, 1.5, 3.0]})
+    sim = Simulation(cfg, None)
+    sim.initialise()
+    sim.next_output = 1e9
+    for _ in range(3):
+        sim.do_step(1.0)
+    s, par, nl, ws = sim.state, sim.par, sim.nl, sim.ws
+    entries = int(nl.nbr.size)
+    out = np.zeros(s.n)
+    p = s.p.copy()
+    res = {"particles": int((s.phase == 0).sum()), "list_entries": entries, "threads": {}}
+    for th in (1, 2):
+        numba.set_num_threads(th)
+        t_ceil = timed(lambda: ceiling_density(s.x, s.m, nl.start, nl.nbr, par.h, par.sigma, par.box, out), args.repeats)
+        t_dens = timed(lambda: pc.density_and_increment(s.x, s.m, s.phase, nl.start, nl.nbr, par.h, par.sigma,
+                                                        par.sigma_g, par.box, par.rho0, p, 1e-6, 0.5, True,
+                                                        par.d_uniform, ws.p_floor, s.rho, ws.dp, ws.err), args.repeats)
+        t_shift = timed(lambda: pc.shift(s.x, s.m, s.phase, nl.start, nl.nbr, par.h, par.sigma_g, par.box, par.rho0,
+                                         s.rho, 1e-6, ws.dp, p.copy(), ws.vec), args.repeats)
+        res["threads"][th] = {
+            "ceiling_entries_per_s": entries / t_ceil, "density_pass_entries_per_s": entries / t_dens,
+            "shift_pass_entries_per_s": entries / t_shift,
+            "density_pass_vs_ceiling": t_ceil / t_dens, "shift_pass_vs_ceiling": t_ceil / t_shift,
+            "ms": {"ceiling": 1e3 * t_ceil, "density": 1e3 * t_dens, "shift": 1e3 * t_shift}}
+    print(json.dumps(res, indent=1))
+
+
+if __name__ == "__main__":
+    main()
