@@ -237,10 +237,11 @@ def machine() -> str:
     return f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, Python {platform.python_version()}"
 
 
-def run_one(code: str, py: str, args: list[str], threads: int, env_extra: dict) -> dict:
+def run_one(code: str, py: str, args: list[str], threads: int, env_extra: dict, cwd: Path) -> dict:
+    """One run in ``cwd`` (a scratch folder: PySPH writes its db_output there)."""
     env = dict(os.environ, OMP_NUM_THREADS=str(threads), NUMBA_NUM_THREADS=str(threads), **env_extra)
     t0 = time.perf_counter()
-    p = subprocess.run([py, "-c", code, *args], env=env, capture_output=True, text=True)
+    p = subprocess.run([py, "-c", code, *args], env=env, capture_output=True, text=True, cwd=cwd)
     total = time.perf_counter() - t0
     lines = [l for l in p.stdout.splitlines() if l.startswith("{")]
     if p.returncode != 0 or not lines:
@@ -284,7 +285,7 @@ def main() -> None:
             for name, (code, py, extra, env) in codes.items():
                 if code is None:
                     code = PYSPH % dict(fmt, openmp=threads > 1, front=FRONT)
-                r = run_one(code, py, [str(args.dx), str(args.end_time), *extra], threads, env)
+                r = run_one(code, py, [str(args.dx), str(args.end_time), *extra], threads, env, tmp)
                 r.update(code=name, threads=threads, repeat=rep)
                 print(json.dumps(r), flush=True)
                 results.append(r)

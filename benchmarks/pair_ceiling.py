@@ -25,6 +25,7 @@ import numpy as np
 from numba import njit, prange
 
 import shizuku
+from compare import BOX, COLUMN
 from shizuku.kernels import pair_vector, w
 from shizuku.physics import pressure_correction as pc
 from shizuku.run import Simulation
@@ -57,8 +58,8 @@ def main() -> None:
     ap.add_argument("--dx", type=float, default=0.05)
     ap.add_argument("--repeats", type=int, default=20)
     args = ap.parse_args()
-    cfg = shizuku.load_case("dam-break", overrides={"numerics.dx": args.dx, "body.0.hi": [1.0, 1.0, 1.0],
-                                                    "wall.0.hi": [4.0, 1.5, 3.0]})
+    cfg = shizuku.load_case("dam-break", overrides={"numerics.dx": args.dx, "body.0.hi": list(COLUMN),
+                                                    "wall.0.hi": list(BOX)})
     sim = Simulation(cfg, None)
     sim.initialise()
     sim.next_output = 1e9

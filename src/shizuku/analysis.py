@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 
-from .state import LIQUID, SOLID, ParticleState
-from .state import WALL as WALL_PHASE
+from .physics.phase_change import solid_fraction_by_enthalpy
+from .state import LIQUID, SOLID, WALL, ParticleState
 
 
 def hydrostatic(cfg, s: ParticleState) -> dict:
@@ -259,9 +259,7 @@ def cross_section(cfg) -> float:
 
 def stefan_monitor(cfg, s: ParticleState) -> dict:
     """Front position: frozen volume (enthalpy fractions) over the cross-section [m]."""
-    from .physics.phase_change import solid_fraction_by_enthalpy
-
-    mat = s.phase != WALL_PHASE
+    mat = s.phase != WALL
     frac = solid_fraction_by_enthalpy(s.enthalpy[mat], cfg.phase_change.latent_heat)
     vol = cfg.numerics.dx ** 3
     return {"front_position": float(frac.sum() * vol / cross_section(cfg))}
@@ -335,7 +333,7 @@ def film_monitor(cfg, s: ParticleState) -> dict:
     the number of separate streams (gaps > 2 dx across y) in that band."""
     dx = cfg.numerics.dx
     origin, down = _slope(cfg)
-    mat = s.phase != WALL_PHASE
+    mat = s.phase != WALL
     x = s.x[mat]
     along = (x - origin) @ down
     key = np.floor(x / (2 * dx)).astype(np.int64)
@@ -353,7 +351,7 @@ def film_monitor(cfg, s: ParticleState) -> dict:
 def film(cfg, s: ParticleState, t: float, diag: dict | None = None, initial: dict | None = None) -> dict:
     """Paper Fig. 2 metrics: front position and width, solid fraction, time to stop, rivulets."""
     m = film_monitor(cfg, s)
-    n_mat = int((s.phase != WALL_PHASE).sum())
+    n_mat = int((s.phase != WALL).sum())
     out = {"front_position": m["front_position"], "front_width": m["front_width"], "rivulet_count": m["front_streams"],
            "solid_fraction": float((s.phase == SOLID).sum() / n_mat) if n_mat else 0.0}
     if diag and diag.get("time"):

@@ -42,8 +42,10 @@ from .state import LIQUID, SOLID, WALL, ParticleState
 from .step import Params, Workspace, advance
 
 CHECKPOINT = "checkpoint.h5"
-# the arrays a step changes (kept to restore the last good state when a step fails its checks)
-_STEP_CHANGES = ("x", "v", "p", "rho", "T", "enthalpy", "phase", "k", "cp")
+# the arrays a step changes (kept to restore the last good state when a step fails its checks);
+# the thermal ones change only with heat transfer
+_STEP_CHANGES = ("x", "v", "p", "rho")
+_THERMAL_CHANGES = ("T", "enthalpy", "phase", "k", "cp")
 
 
 @dataclass
@@ -252,7 +254,7 @@ class Simulation:
     def check(self) -> None:
         s = self.state
         liq = s.phase == LIQUID
-        for name in ("x", "v", "p", "rho", "T", "enthalpy"):
+        for name in ("x", "v", "p", "rho") + (("T", "enthalpy") if self.heat is not None else ()):
             a = getattr(s, name)
             bad = ~np.isfinite(a if a.ndim == 1 else a.sum(axis=1))
             if bad.any():
@@ -301,7 +303,8 @@ class Simulation:
         if self._needs_rebuild(dt, vmax):
             self.rebuild()
         s = self.state
-        backup = {k: a.copy() for k, a in s.arrays().items() if k in _STEP_CHANGES}
+        changed = _STEP_CHANGES + (_THERMAL_CHANGES if self.heat is not None else ())
+        backup = {k: getattr(s, k).copy() for k in changed}
         info = advance(s, self.nl, self.par, dt, self.ws, guard=self._guard if self.walls else None,
                        tension=self.tension, heat=self.heat)
         try:
