@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from .neighbors import connected_components
 from .physics.phase_change import solid_fraction_by_enthalpy
 from .state import LIQUID, SOLID, WALL, ParticleState
 
@@ -101,8 +102,12 @@ def ellipsoid_axes(x: np.ndarray, dx: float) -> tuple[np.ndarray, np.ndarray, np
 def drop_monitor(cfg, s: ParticleState) -> dict:
     """Shape of the liquid as one drop, for diagnostics.csv: semi-axes axis_a >= axis_b >= axis_c
     [m] of the moment ellipsoid, aspect_ratio = a / c, the semi-axis along x (the collision axis)
-    and across it, spread_diameter (largest diameter across x [m]) and the interior pressure."""
-    liq = s.phase == LIQUID
+    and across it, spread_diameter (largest diameter across x [m]) and the interior pressure.
+
+    "The drop" is the largest cluster of liquid particles joined within the kernel support 2h
+    (neighbors.connected_components); particles not in it (spray shed by the collision) are
+    counted in ``detached`` and left out of every shape measure."""
+    liq = main_drop(cfg, s)
     x = s.x[liq]
     dx = cfg.numerics.dx
     ax, vec, c = ellipsoid_axes(x, dx)
@@ -120,7 +125,17 @@ def drop_monitor(cfg, s: ParticleState) -> dict:
         "equivalent_radius": r_eq,
         "pressure_inside": float(s.p[liq][inner].mean()) if inner.any() else 0.0,
         "velocity_max_liquid": float(np.sqrt((s.v[liq] ** 2).sum(axis=1).max())),
+        "detached": int((s.phase == LIQUID).sum() - liq.sum()),
     }
+
+
+def main_drop(cfg, s: ParticleState) -> np.ndarray:
+    """Mask of the liquid particles in the largest cluster joined within the kernel support 2h."""
+    liq = np.flatnonzero(s.phase == LIQUID)
+    label = connected_components(s.x[liq], 2.0 * cfg.numerics.h_over_dx * cfg.numerics.dx)
+    mask = np.zeros(s.n, bool)
+    mask[liq[label == 0]] = True
+    return mask
 
 
 def initial_drop_volume(cfg, s: ParticleState) -> float:
@@ -190,6 +205,7 @@ def droplet(cfg, s: ParticleState, t: float, diag: dict | None = None, initial: 
         "pressure_inside": m["pressure_inside"],
         "laplace_pressure": 2.0 * gamma / r_eq if gamma > 0 else 0.0,
         "velocity_max_final": m["velocity_max_liquid"],
+        "detached_particles": m["detached"],
     }
     if gamma > 0:
         out["laplace_pressure_error"] = m["pressure_inside"] / out["laplace_pressure"] - 1.0

@@ -139,6 +139,9 @@ class DomainSection(_Section):
     lo: Vec3 | None = _f(None, "m", "lower corner of the simulation domain; default: bounding box of all particles padded by 2h")
     hi: Vec3 | None = _f(None, "m", "upper corner of the simulation domain; default as lo")
     periodic: tuple[bool, bool, bool] = _f((False, False, False), "-", "periodic axes (x, y, z); a periodic axis needs lo and hi")
+    on_exit: Literal["stop", "remove"] = _f("stop", "-", "a liquid particle that leaves the domain: 'stop' ends the run "
+                                            "with an error (the last good state kept); 'remove' deletes it (spray), "
+                                            "counted in summary.json `particles_removed`, its mass lost (mass_change)")
 
 
 class BoxBody(_Section):

@@ -237,3 +237,71 @@ def build_material_and_wall_lists(x: np.ndarray, is_wall: np.ndarray, grid: Grid
     nl = build_lists(x, ~is_wall, grid, cell_start, radius, periodic, box)
     start, nbr = _with_wall_lists(nl.start, nl.nbr, is_wall)
     return NeighborList(start, nbr, radius, nl.x_built)
+
+
+@njit(cache=True)
+def _find(parent, a):
+    while parent[a] != a:
+        parent[a] = parent[parent[a]]   # path halving
+        a = parent[a]
+    return a
+
+
+@njit(cache=True)
+def _component_roots(x, radius):
+    """Union-find over the pairs closer than ``radius``, cells found by sorting a 64-bit cell key
+    (no dense grid, so a particle far away costs nothing)."""
+    n = x.shape[0]
+    parent = np.arange(n)
+    if n == 0:
+        return parent
+    inv = 1.0 / radius
+    lo = np.empty(3)
+    for k in range(3):
+        lo[k] = x[:, k].min()
+    c = np.empty((n, 3), np.int64)
+    for a in range(n):
+        for k in range(3):
+            c[a, k] = np.int64(np.floor((x[a, k] - lo[k]) * inv)) + 1
+    nx = c[:, 0].max() + 2
+    ny = c[:, 1].max() + 2
+    key = c[:, 0] + nx * (c[:, 1] + ny * c[:, 2])
+    order = np.argsort(key)
+    ks = key[order]
+    r2 = radius * radius
+    for a in range(n):
+        for dz in range(-1, 2):
+            for dy in range(-1, 2):
+                for dxc in range(-1, 2):
+                    kk = (c[a, 0] + dxc) + nx * ((c[a, 1] + dy) + ny * (c[a, 2] + dz))
+                    i = np.searchsorted(ks, kk)
+                    while i < n and ks[i] == kk:
+                        b = order[i]
+                        i += 1
+                        if b <= a:
+                            continue
+                        d2 = 0.0
+                        for k in range(3):
+                            e = x[a, k] - x[b, k]
+                            d2 += e * e
+                        if d2 < r2:
+                            ra = _find(parent, a)
+                            rb = _find(parent, b)
+                            if ra != rb:
+                                parent[max(ra, rb)] = min(ra, rb)
+    for a in range(n):
+        parent[a] = _find(parent, a)
+    return parent
+
+
+def connected_components(x: np.ndarray, radius: float) -> np.ndarray:
+    """Label of each point's cluster, points being joined when closer than ``radius`` (not
+    periodic): 0 for the largest cluster, 1 for the next, ... (ties by lowest index)."""
+    x = np.ascontiguousarray(x, dtype=float)
+    if x.shape[0] == 0:
+        return np.zeros(0, np.int64)
+    roots = _component_roots(x, float(radius))
+    uniq, inverse, counts = np.unique(roots, return_inverse=True, return_counts=True)
+    rank = np.empty(uniq.size, np.int64)
+    rank[np.lexsort((uniq, -counts))] = np.arange(uniq.size)
+    return rank[inverse]

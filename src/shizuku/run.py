@@ -265,12 +265,28 @@ class Simulation:
         x = s.x[liq]
         idx = np.flatnonzero(liq)
         out = self._outside(x)
-        if out.any():
+        if out.any() and self.cfg.domain.on_exit == "remove":
+            self._remove(idx[out])
+            s, liq = self.state, self.state.phase == LIQUID
+            x, idx = s.x[liq], np.flatnonzero(liq)
+        elif out.any():
             self._fail("particle left the domain", idx[out])
         for i, w in enumerate(self.walls):
             inside = w.inside(x, self.t)
             if inside.any():
                 self._fail(f"liquid particle crossed into wall[{i}]", idx[inside])
+
+    def _remove(self, which: np.ndarray) -> None:
+        """domain.on_exit = 'remove': delete the liquid particles ``which`` (left the domain)."""
+        s = self.state
+        for a in which[:3]:
+            self.log(f"t = {self.t:.6g} s: removed particle id {int(s.id[a])}, which left the domain at "
+                     f"x = ({s.x[a, 0]:.4g}, {s.x[a, 1]:.4g}, {s.x[a, 2]:.4g}) m")
+        keep = np.ones(s.n, bool)
+        keep[which] = False
+        s.keep(keep)
+        self.stats["removed"] = self.stats.get("removed", 0) + int(which.size)
+        self.rebuild()
 
     def _guard(self, s: ParticleState) -> None:
         liq = np.flatnonzero(s.phase == LIQUID)
@@ -307,6 +323,8 @@ class Simulation:
             self.rebuild()
         s = self.state
         changed = _STEP_CHANGES + (_THERMAL_CHANGES if self.heat is not None else ())
+        if self.cfg.domain.on_exit == "remove":   # check() may delete particles: keep every array
+            changed = tuple(s.arrays())
         backup = {k: getattr(s, k).copy() for k in changed}
         info = advance(s, self.nl, self.par, dt, self.ws, guard=self._guard if self.walls else None,
                        tension=self.tension, heat=self.heat)
@@ -451,7 +469,7 @@ class Simulation:
             "iterations_mean": st["sweeps_total"] / st["steps_total"] if st["steps_total"] else 0.0,
             "density_error_max": st["density_error_max"], "nonconverged_steps": st["nonconverged_total"],
             "mass_change": (mass - self.mass0) / self.mass0, "wall_time_s": st["wall_time"],
-            "wall_guard_corrections": self.guard_count,
+            "wall_guard_corrections": self.guard_count, "particles_removed": int(st.get("removed", 0)),
             "particle_steps_per_s": (st["steps_total"] * int((s.phase != WALL).sum()) / st["wall_time"])
             if st["wall_time"] > 0 else 0.0,
         }

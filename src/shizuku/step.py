@@ -73,6 +73,7 @@ class Workspace:
         self.surface = np.zeros(n, np.int8)       # 1 = free-surface particle
         self.band = np.zeros(n, np.int8)          # kernel supports to the free surface (surface.surface_band)
         self.p_floor = np.zeros(n)                # lower bound of P [Pa] (0, or gamma kappa < 0 under a concave surface)
+        self.omega = np.inf                       # relaxation the next correction starts from (capped by Params.omega)
 
     @classmethod
     def ensure(cls, ws: "Workspace | None", n: int) -> "Workspace":
@@ -117,10 +118,12 @@ def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=N
                               ws.vec, ws.vg, par.mcg, par.xi)
     # 3. position correction until the density is uniform; P accumulates in s.p
     ws.x_pred[:] = s.x
-    sweeps, err, ok = pressure_correction.correct_positions(
+    sweeps, err, ok, omega = pressure_correction.correct_positions(
         par.method, x=s.x, m=s.m, phase=s.phase, start=start, nbr=nbr, h=par.h, sigma=par.sigma,
-        sigma_g=par.sigma_g, box=par.box, rho0=par.rho0, g=par.gravity, rho=s.rho, p=s.p, dt=dt, omega=par.omega, d_uniform=par.d_uniform,
+        sigma_g=par.sigma_g, box=par.box, rho0=par.rho0, g=par.gravity, rho=s.rho, p=s.p, dt=dt,
+        omega=min(par.omega, ws.omega), d_uniform=par.d_uniform,
         tol=par.tol, max_iter=par.max_iter, warm_start=par.warm_start, dp=ws.dp, err=ws.err, work=ws.vec, p_floor=ws.p_floor)
+    ws.omega = omega * pressure_correction.OMEGA_RECOVER   # a lowered relaxation regrows step by step
     if guard is not None:
         guard(s)
     # 4. velocity from the corrected positions

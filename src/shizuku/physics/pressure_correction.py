@@ -28,7 +28,11 @@ The increment is a relaxed Jacobi step on the linearised density response
     drho_a = -dt^2 dp_a D_a ,   D_a = (sum_b m_b grad W_ab) . G_a + (m_a / rho_a^2) sum_{b liquid} m_b |grad W_ab|^2,
     G_a = sum_b m_b c_b grad W_ab ,  c_b = 1/rho_a^2 (+ 1/rho0^2 for a wall neighbour),
 
-so dp_a = omega (rho_a - rho0) / (dt^2 D_a).  Two registered variants:
+so dp_a = omega (rho_a - rho0) / (dt^2 D_a).  Relaxed Jacobi converges only while
+omega < 2 / lambda_max(D^-1 A); the diagonal misses more of the off-diagonal coupling the more
+disordered the particles are, so the configured omega is a ceiling and the loop lowers it when
+the max error stops improving (OMEGA_PATIENCE, OMEGA_BACKOFF; measured in docs/method.md).
+Two registered variants:
 
 * ``particle-diagonal`` — D_a per particle, the diagonal of the pressure Poisson matrix as in
   IISPH (Ihmsen et al. 2014, IEEE TVCG 20(3) 426, eq. 12), from the current neighbourhood;
@@ -177,6 +181,19 @@ def apply_shift(x, phase, s):
             x[a, 2] += s[a, 2]
 
 
+# divergence safeguard of the Jacobi iteration (correction_loop)
+OMEGA_PATIENCE = 3    # sweeps without a new lowest max error before omega is lowered
+OMEGA_BACKOFF = 0.7   # factor omega is lowered by
+OMEGA_MIN = 0.05      # and never goes below this
+OMEGA_RECOVER = 1.003 # per step, the next step's start relaxation regrows by this factor (step.advance)
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def scale_increments(dp, f):
+    for a in prange(dp.shape[0]):
+        dp[a] *= f
+
+
 @njit(cache=True)
 def _max_liquid(err, phase):
     e = 0.0
@@ -193,24 +210,42 @@ def correction_loop(x, m, phase, start, nbr, h, sigma, sigma_g, box, rho0, g, rh
 
     With ``warm_start`` the increments add to the pressure already in ``p`` (the previous step's
     P, whose gradient the predictor has applied: see :func:`pressure_predictor`); otherwise P
-    starts from zero.  Returns (sweeps, max density error, converged).  On return ``rho`` is the summation
+    starts from zero.  ``omega`` is the relaxation to start from; it is lowered (by OMEGA_BACKOFF)
+    whenever the max error has not improved for OMEGA_PATIENCE sweeps.  Returns (sweeps, max
+    density error, converged, the relaxation reached).  On return ``rho`` is the summation
     density at the corrected positions and ``p`` the pressure P."""
     dt2 = dt * dt
     sweeps = 0
     if not warm_start:
         p[:] = 0.0
     emax = 0.0
+    w = omega
+    best = np.inf
+    stalled = 0
     while True:
-        density_and_increment(x, m, phase, start, nbr, h, sigma, sigma_g, box, rho0, p, dt2, omega,
+        density_and_increment(x, m, phase, start, nbr, h, sigma, sigma_g, box, rho0, p, dt2, w,
                               particle_diagonal, d_uniform, p_floor, rho, dp, err)
         emax = _max_liquid(err, phase)
         if emax <= tol or sweeps >= max_iter:
             break
+        if emax < best:
+            best = emax
+            stalled = 0
+        else:
+            stalled += 1
+        if stalled >= OMEGA_PATIENCE and w > OMEGA_MIN:
+            # no progress for OMEGA_PATIENCE sweeps: omega is above the stability limit of the
+            # Jacobi iteration here (the diagonal misses the off-diagonal coupling of a
+            # disordered neighbourhood), so a local mode grows; relax less from now on
+            w_new = max(w * OMEGA_BACKOFF, OMEGA_MIN)
+            scale_increments(dp, w_new / w)
+            w = w_new
+            stalled = 0
         wall_increment(x, phase, start, nbr, h, sigma, box, rho0, g, (not warm_start) and sweeps == 0, dp, p)
         shift(x, m, phase, start, nbr, h, sigma_g, box, rho0, rho, dt2, dp, p, work)
         apply_shift(x, phase, work)
         sweeps += 1
-    return sweeps, emax, emax <= tol
+    return sweeps, emax, emax <= tol, w
 
 
 def pressure_predictor(x, v, m, phase, start, nbr, h, sigma, sigma_g, box, rho0, g, rho, p, dt, work, dp, pw):
