@@ -9,7 +9,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
+from .kernels import lattice_sum, sigma3d, w
 from .neighbors import connected_components
 from .physics.phase_change import solid_fraction_by_enthalpy
 from .state import LIQUID, SOLID, WALL, ParticleState
@@ -138,6 +140,50 @@ def main_drop(cfg, s: ParticleState) -> np.ndarray:
     return mask
 
 
+@njit(cache=True)
+def _colour_count(x, lo, n, g, h, sigma, vol, level):
+    """Number of grid nodes lo + (i + 1/2) g where c = sum_b vol W(|r - r_b|, h) >= level."""
+    c = np.zeros((n[0], n[1], n[2]))
+    reach = int(np.ceil(2.0 * h / g)) + 1
+    for b in range(x.shape[0]):
+        i0 = int((x[b, 0] - lo[0]) / g)
+        j0 = int((x[b, 1] - lo[1]) / g)
+        k0 = int((x[b, 2] - lo[2]) / g)
+        for i in range(max(i0 - reach, 0), min(i0 + reach + 1, n[0])):
+            ex = lo[0] + (i + 0.5) * g - x[b, 0]
+            for j in range(max(j0 - reach, 0), min(j0 + reach + 1, n[1])):
+                ey = lo[1] + (j + 0.5) * g - x[b, 1]
+                for k in range(max(k0 - reach, 0), min(k0 + reach + 1, n[2])):
+                    ez = lo[2] + (k + 0.5) * g - x[b, 2]
+                    c[i, j, k] += vol * w(np.sqrt(ex * ex + ey * ey + ez * ez), h, sigma)
+    count = 0
+    for i in range(n[0]):
+        for j in range(n[1]):
+            for k in range(n[2]):
+                if c[i, j, k] >= level:
+                    count += 1
+    return count
+
+
+def colour_volume(x: np.ndarray, dx: float, h_over_dx: float, grid: float = 0.25) -> float:
+    """Volume [m^3] inside the level 1/2 of the colour function c(r) = sum_b dx^3 W(r - r_b)
+    (normalised so that c = 1 inside a full lattice), counted on nodes ``grid`` x dx apart.
+
+    The space the particles fill, whatever their layering under the surface (the moment
+    ellipsoid reads a layered surface as extra volume: +3.7 % on the relaxed drop of
+    droplet-collision at dx = 0.18 mm, where this reads +0.7 % of N dx^3).  On a flat lattice face
+    the level lies half a spacing outside the outer centres, where the cells end; it rounds the
+    corners of a staircase (-4.5 % on the 720-particle lattice sphere), so it is meant for
+    relaxed, smooth surfaces."""
+    x = np.ascontiguousarray(x, dtype=float)
+    h = h_over_dx * dx
+    g = grid * dx
+    lo = x.min(axis=0) - 2.0 * h - g
+    n = np.ceil((x.max(axis=0) + 2.0 * h + g - lo) / g).astype(np.int64)
+    sigma = sigma3d(h) / lattice_sum(h_over_dx)
+    return float(_colour_count(x, lo, n, g, h, sigma, dx ** 3, 0.5)) * g ** 3
+
+
 def initial_drop_volume(cfg, s: ParticleState) -> float:
     """Sum over the bodies (tags) of their moment-ellipsoid volumes 4/3 pi a b c [m^3] at t = 0."""
     liq = s.phase == LIQUID
@@ -197,10 +243,18 @@ def droplet(cfg, s: ParticleState, t: float, diag: dict | None = None, initial: 
     rho0 = cfg.fluid.density
     r_eq = m["equivalent_radius"]
     v_ref = (initial or {}).get("initial_volume")
+    v_liquid = (initial or {}).get("liquid_volume")   # M / rho0 at t = 0 (runs older than this key: nan)
+    v_final = colour_volume(s.x[main_drop(cfg, s)], cfg.numerics.dx, cfg.numerics.h_over_dx)
     out = {
-        "final_radius": r_eq, "final_aspect_ratio": m["aspect_ratio"],
+        # equivalent-volume radius of the space the drop fills (colour function), and its change
+        # against the liquid's volume M / rho0 at t = 0 (the union of the lattice cells)
+        "final_radius": (3.0 * v_final / (4.0 * math.pi)) ** (1.0 / 3.0), "final_volume": v_final,
+        "volume_change": v_final / v_liquid - 1.0 if v_liquid else math.nan,
+        "final_aspect_ratio": m["aspect_ratio"],
         "final_axes": [m["axis_a"], m["axis_b"], m["axis_c"]],
-        "volume_change": (4.0 / 3.0 * math.pi * r_eq ** 3 / v_ref - 1.0) if v_ref else math.nan,
+        # the same from the moment ellipsoid (biased by the layering of a coarse drop's surface)
+        "final_moment_radius": r_eq,
+        "volume_change_moments": (4.0 / 3.0 * math.pi * r_eq ** 3 / v_ref - 1.0) if v_ref else math.nan,
         "initial_volume": v_ref,
         "pressure_inside": m["pressure_inside"],
         "laplace_pressure": 2.0 * gamma / r_eq if gamma > 0 else 0.0,
@@ -525,7 +579,8 @@ def monitor(cfg, s: ParticleState) -> dict:
 def initial_values(cfg, s: ParticleState) -> dict:
     """Reference values taken at t = 0 for the final analysis (stored in the checkpoint)."""
     if cfg.case.analysis == "droplet":
-        return {"initial_volume": initial_drop_volume(cfg, s), "oscillation_from": oscillation_start(cfg)}
+        return {"initial_volume": initial_drop_volume(cfg, s), "oscillation_from": oscillation_start(cfg),
+                "liquid_volume": float(s.m[s.phase == LIQUID].sum()) / cfg.fluid.density}
     return {}
 
 

@@ -274,8 +274,10 @@ def check_sessile(quick, out):
 
 
 # --quick runs the collision at dx = 0.18 mm: 720 particles per drop, whose lattice volume is the
-# sphere's within 0.25 % (at 0.2 mm it is 5.4 % too large); the full case is SPEC §2's 0.1 mm.
-COLLISION_QUICK = {"numerics.dx": 1.8e-4, "case.output_interval": 0.05, "output.frames": False}
+# sphere's within 0.25 % (at 0.2 mm it is 5.4 % too large), to 8 s, by when the coarse drop has
+# relaxed (its numerical damping is stronger; 3.6 min on 2 cores); the full case is SPEC §2's
+# 0.1 mm at the case's end time.
+COLLISION_QUICK = {"numerics.dx": 1.8e-4, "case.output_interval": 0.05, "output.frames": False, "case.end_time": 8.0}
 
 
 def check_collision(quick, out):
@@ -289,7 +291,8 @@ def check_collision(quick, out):
         return c
     s = res.summary
     c.measured = (f"dx = {1e3 * res.config.numerics.dx:g} mm ({s['n_particles']} particles), t = {s['time']:.3g} s: "
-                  f"volume change {100 * s['volume_change']:+.2f} %, final radius {1e3 * s['final_radius']:.4f} mm "
+                  f"volume change {100 * s['volume_change']:+.2f} % (moment ellipsoid: "
+                  f"{100 * s['volume_change_moments']:+.2f} %), final radius {1e3 * s['final_radius']:.4f} mm "
                   f"({100 * (s['final_radius'] / 1.26e-3 - 1):+.2f} %), aspect ratio {s['final_aspect_ratio']:.3f}")
     c.error = abs(s["final_radius"] / 1.26e-3 - 1)
     c.passed = abs(s["volume_change"]) < 0.01 and c.error < 0.03 and s["final_aspect_ratio"] < 1.05

@@ -83,3 +83,14 @@ def test_drop_monitor_ignores_detached():
     assert m["detached"] == 1 and ref["detached"] == 0
     assert m["aspect_ratio"] == pytest.approx(ref["aspect_ratio"], abs=2e-3)
     assert m["equivalent_radius"] == pytest.approx(ref["equivalent_radius"], rel=1e-3)
+
+
+def test_free_drop_keeps_zero_momentum():
+    """The capillary force on a closed surface sums to zero: a free drop must not drift
+    (physics.surface_tension.remove_net_force)."""
+    r = shizuku.run("static-droplet", end_time=0.01, overrides={"numerics.dx": 2.0e-4, "output.frames": False})
+    s = r.state
+    p = (s.m[:, None] * s.v).sum(axis=0)
+    scale = (s.m[:, None] * np.abs(s.v)).sum()
+    assert scale > 0.0
+    assert np.all(np.abs(p) < 1e-9 * scale)

@@ -22,3 +22,19 @@ def test_undamped_and_too_short_signals():
     assert tau > 100.0
     tau, n = damping_time(t[:4], np.cos(t[:4]))
     assert math.isnan(tau) and n == 0
+
+
+def test_colour_volume_of_a_lattice_block():
+    """The colour-function volume: the block's cells (20^3), insensitive to disorder, sensitive to
+    compression."""
+    from shizuku.analysis import colour_volume
+    n = 20
+    g = np.arange(n) + 0.5
+    X, Y, Z = np.meshgrid(g, g, g, indexing="ij")
+    x = np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])
+    v = colour_volume(x, 1.0, 1.2)
+    assert abs(v / n ** 3 - 1) < 0.02          # edges and corners are rounded off
+    rng = np.random.default_rng(0)
+    assert abs(colour_volume(x + rng.normal(0.0, 0.1, x.shape), 1.0, 1.2) / v - 1) < 0.005
+    c = x.mean(axis=0)
+    assert colour_volume(c + 0.98 * (x - c), 1.0, 1.2) / v - 1 < -0.03
