@@ -1,6 +1,6 @@
 """``shizuku validate --quick`` runs the SPEC §4 table and reports every row (issue 5): the
-implemented checks are measured, the rest are listed as not implemented, none left out; the exit
-status says whether all pass."""
+implemented checks are measured, none left out; the exit status says whether all pass, and all
+must pass."""
 
 import json
 
@@ -22,5 +22,6 @@ def test_validate_quick_lists_every_check(tmp_path):
     md = (tmp_path / "report.md").read_text()
     assert all(c["name"] in md for c in rows)
     assert (tmp_path / "report.html").exists()
-    all_pass = all(c["status"] == "pass" for c in rows)
-    assert r.exit_code == (0 if all_pass else 1)
+    failed = [c["name"] for c in rows if c["status"] != "pass"]
+    assert r.exit_code == (0 if not failed else 1)
+    assert not failed, f"validate --quick: failing rows {failed}"   # issue 5: --quick passes in CI
