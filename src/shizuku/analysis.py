@@ -101,15 +101,15 @@ def ellipsoid_axes(x: np.ndarray, dx: float) -> tuple[np.ndarray, np.ndarray, np
     return np.sqrt(5.0 * (lam[order] + dx * dx / 12.0)), vec[:, order], c
 
 
-def drop_monitor(cfg, s: ParticleState) -> dict:
+def drop_monitor(cfg, s: ParticleState, drop: np.ndarray | None = None) -> dict:
     """Shape of the liquid as one drop, for diagnostics.csv: semi-axes axis_a >= axis_b >= axis_c
     [m] of the moment ellipsoid, aspect_ratio = a / c, the semi-axis along x (the collision axis)
     and across it, spread_diameter (largest diameter across x [m]) and the interior pressure.
 
     "The drop" is the largest cluster of liquid particles joined within the kernel support 2h
     (neighbors.connected_components); particles not in it (spray shed by the collision) are
-    counted in ``detached`` and left out of every shape measure."""
-    liq = main_drop(cfg, s)
+    counted in ``detached`` and left out of every shape measure (``drop``: that mask, if known)."""
+    liq = main_drop(cfg, s) if drop is None else drop
     x = s.x[liq]
     dx = cfg.numerics.dx
     ax, vec, c = ellipsoid_axes(x, dx)
@@ -238,13 +238,14 @@ def damping_time(time, signal, t_from: float = 0.0) -> tuple[float, int]:
 def droplet(cfg, s: ParticleState, t: float, diag: dict | None = None, initial: dict | None = None) -> dict:
     """Final drop metrics (SPEC §2/§4): radius, aspect ratio, volume change, pressure inside
     against 2 gamma / R, spread and the l = 2 oscillation period against Rayleigh's."""
-    m = drop_monitor(cfg, s)
+    drop = main_drop(cfg, s)
+    m = drop_monitor(cfg, s, drop)
     gamma = cfg.surface_tension.coefficient
     rho0 = cfg.fluid.density
     r_eq = m["equivalent_radius"]
     v_ref = (initial or {}).get("initial_volume")
     v_liquid = (initial or {}).get("liquid_volume")   # M / rho0 at t = 0 (runs older than this key: nan)
-    v_final = colour_volume(s.x[main_drop(cfg, s)], cfg.numerics.dx, cfg.numerics.h_over_dx)
+    v_final = colour_volume(s.x[drop], cfg.numerics.dx, cfg.numerics.h_over_dx)
     out = {
         # equivalent-volume radius of the space the drop fills (colour function), and its change
         # against the liquid's volume M / rho0 at t = 0 (the union of the lattice cells)

@@ -15,6 +15,7 @@ import numpy as np
 from numba import njit, prange
 
 from .errors import SimulationError
+from .kernels import pair_vector
 
 
 @dataclass
@@ -248,6 +249,22 @@ def _find(parent, a):
 
 
 @njit(cache=True)
+def _union(parent, a, b):
+    """Join the clusters of a and b (the lower root index becomes the root)."""
+    ra = _find(parent, a)
+    rb = _find(parent, b)
+    if ra != rb:
+        parent[max(ra, rb)] = min(ra, rb)
+
+
+@njit(cache=True)
+def _flatten(parent):
+    for a in range(parent.shape[0]):
+        parent[a] = _find(parent, a)
+    return parent
+
+
+@njit(cache=True)
 def _component_roots(x, radius):
     """Union-find over the pairs closer than ``radius``, cells found by sorting a 64-bit cell key
     (no dense grid, so a particle far away costs nothing)."""
@@ -285,13 +302,29 @@ def _component_roots(x, radius):
                             e = x[a, k] - x[b, k]
                             d2 += e * e
                         if d2 < r2:
-                            ra = _find(parent, a)
-                            rb = _find(parent, b)
-                            if ra != rb:
-                                parent[max(ra, rb)] = min(ra, rb)
+                            _union(parent, a, b)
+    return _flatten(parent)
+
+
+@njit(cache=True)
+def list_component_roots(x, start, nbr, sel, radius, box):
+    """Root index of each particle's cluster, particles with ``sel`` being joined when closer
+    than ``radius`` (<= the list radius), from the neighbour lists (minimum image); particles
+    without ``sel`` are their own root."""
+    n = x.shape[0]
+    parent = np.arange(n)
+    r2 = radius * radius
     for a in range(n):
-        parent[a] = _find(parent, a)
-    return parent
+        if not sel[a]:
+            continue
+        for k in range(start[a], start[a + 1]):
+            b = nbr[k]
+            if b <= a or not sel[b]:
+                continue
+            dx, dy, dz = pair_vector(x, x, a, b, box)
+            if dx * dx + dy * dy + dz * dz < r2:
+                _union(parent, a, b)
+    return _flatten(parent)
 
 
 def connected_components(x: np.ndarray, radius: float) -> np.ndarray:

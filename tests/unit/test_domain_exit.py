@@ -8,6 +8,7 @@ import shizuku
 from shizuku.analysis import drop_monitor
 from shizuku.config import load_case
 from shizuku.errors import SimulationError
+from shizuku.geometry import build_state, build_walls
 from shizuku.neighbors import connected_components
 
 CASE = """
@@ -75,10 +76,9 @@ def test_components_against_brute_force():
 
 def test_drop_monitor_ignores_detached():
     cfg = load_case("static-droplet")
-    from shizuku.geometry import build_state, build_walls
     s = build_state(cfg, build_walls(cfg))
     ref = drop_monitor(cfg, s)
-    s.x[0] = s.x[:, :].mean(axis=0) + np.array([5e-3, 0.0, 0.0])   # one particle flung far away
+    s.x[0] = s.x.mean(axis=0) + np.array([5e-3, 0.0, 0.0])   # one particle flung far away
     m = drop_monitor(cfg, s)
     assert m["detached"] == 1 and ref["detached"] == 0
     assert m["aspect_ratio"] == pytest.approx(ref["aspect_ratio"], abs=2e-3)

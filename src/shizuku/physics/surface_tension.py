@@ -39,7 +39,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..kernels import dw_over_r, lattice_moments, pair_vector, sigma3d, w
-from ..neighbors import build_lists, connected_components, sort_order
+from ..neighbors import build_lists, list_component_roots, sort_order
 from ..state import LIQUID
 from .density import neighbour_density
 from . import curvature, wetting
@@ -176,21 +176,24 @@ def add_acceleration(v, phase, acc, dt):
 
 
 @njit(cache=True)
-def remove_net_force(acc, m, phase, start, nbr, idx, label, n_label):
-    """Per free liquid body (a cluster of ``label`` none of whose particles has a wall or solid
-    neighbour), subtract the body's mass-weighted mean acceleration from all its particles.
+def remove_net_force(acc, m, phase, start, nbr, root):
+    """Per free liquid body (the liquid particles sharing a cluster ``root``, an index into the
+    particles, none of which has a wall or solid neighbour), subtract the body's mass-weighted
+    mean acceleration from all its particles.
 
     The capillary force on a closed surface sums to zero (the surface integral of gamma kappa n
     over it vanishes), so a free drop must not accelerate as a whole; the discrete CSF force of
     eq. (4) does not sum to zero exactly and would make a drop drift (measured: 4 mm/s at
     dx = 0.18 mm in droplet-collision).  A body touching a wall is left alone (the wall takes the
     reaction of the contact line)."""
-    f = np.zeros((n_label, 3))
-    mass = np.zeros(n_label)
-    touches = np.zeros(n_label, np.bool_)
-    for i in range(idx.shape[0]):
-        a = idx[i]
-        lab = label[i]
+    n = acc.shape[0]
+    f = np.zeros((n, 3))
+    mass = np.zeros(n)
+    touches = np.zeros(n, np.bool_)
+    for a in range(n):
+        if phase[a] != LIQUID:
+            continue
+        lab = root[a]
         mass[lab] += m[a]
         for k in range(3):
             f[lab, k] += m[a] * acc[a, k]
@@ -198,10 +201,9 @@ def remove_net_force(acc, m, phase, start, nbr, idx, label, n_label):
             if phase[nbr[j]] != LIQUID:
                 touches[lab] = True
                 break
-    for i in range(idx.shape[0]):
-        lab = label[i]
-        if not touches[lab] and mass[lab] > 0.0:
-            a = idx[i]
+    for a in range(n):
+        lab = root[a]
+        if phase[a] == LIQUID and not touches[lab]:
             for k in range(3):
                 acc[a, k] -= f[lab, k] / mass[lab]
 
@@ -267,10 +269,9 @@ class SurfaceTension:
         is_surf = (ws.surface != 0) & (s.phase == LIQUID)
         csf_acceleration(s.x, s.m, s.rho, s.phase, nl.start, nl.nbr, par.h, par.sigma, par.sigma_g, par.box,
                          par.rho0, self.gamma, self.s0, self.kappa, is_surf, self.kappa_bump, self.kappa_band, ws.vec)
-        if not any(self.periodic):   # (clusters are found without periodic images)
-            liq = np.flatnonzero(s.phase == LIQUID)
-            label = connected_components(s.x[liq], 2.0 * par.h)
-            remove_net_force(ws.vec, s.m, s.phase, nl.start, nl.nbr, liq, label, int(label.max()) + 1 if liq.size else 0)
+        if not any(self.periodic):   # (a body closed through a periodic face is left alone)
+            root = list_component_roots(s.x, nl.start, nl.nbr, s.phase == LIQUID, 2.0 * par.h, par.box)
+            remove_net_force(ws.vec, s.m, s.phase, nl.start, nl.nbr, root)
         if self.wetting is not None:
             self.wetting.add(s, nl, par, is_surf, self.normal_fit, self.fit_ok, self.gamma, ws.vec)
         add_acceleration(s.v, s.phase, ws.vec, dt)
