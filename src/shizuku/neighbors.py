@@ -24,6 +24,7 @@ class NeighborList:
     nbr: np.ndarray      # (M,) int32 neighbour indices (self excluded)
     radius: float        # list radius [m] (support + skin)
     x_built: np.ndarray  # positions at build time (for the skin criterion)
+    max_count: int = 0   # longest list of a built (non-wall) particle: the next build's buffer hint
 
     def max_displacement(self, x: np.ndarray, box: np.ndarray) -> float:
         return float(_max_disp(x, self.x_built, box))
@@ -77,39 +78,69 @@ def counting_sort(cell, ncells):
     return order, start
 
 
+@njit(fastmath=True, cache=True)
+def _axis_gap(xk, lo, edge, c, d):
+    """Distance along one axis from a point in cell ``c`` to the slab of cell ``c + d`` (0 for d = 0)."""
+    if d > 0:
+        return lo + (c + d) * edge - xk
+    if d < 0:
+        return xk - (lo + (c + d + 1) * edge)
+    return 0.0
+
+
 @njit(parallel=True, fastmath=True, cache=True)
-def _pairs(x, need, cell_start, ncell, lo, inv_cell, periodic, box, r2, counts, out, offsets, write):
-    """Count (write = False) or write the neighbours of the particles ``need`` (an index list, so
-    that the threads share the work even where they are a small contiguous part of x)."""
+def _pairs(x, need, cell_start, ncell, reach, lo, inv_cell, periodic, box, r2, counts, out, offsets, stride, write):
+    """Count the neighbours of the particles ``need`` (an index list, so that the threads share the
+    work even where they are a small contiguous part of x) into ``counts`` and, with ``write``,
+    store them: at ``out[offsets[i]:]`` (CSR, stride = 0) or, stride > 0, at ``out[ii * stride:]``
+    up to ``stride`` of them (the counts stay exact, so an overflow is seen by the caller).  Cells
+    are ``1 / reach`` of the list radius along each axis; a cell of the (2 reach + 1)^3 stencil
+    whose box lies farther than the radius from the particle is skipped before its particles are
+    read."""
     for ii in prange(need.shape[0]):
         i = need[ii]
         # cell of i, clamped (scalars: no allocation inside the parallel loop)
         c0 = min(max(int(np.floor((x[i, 0] - lo[0]) * inv_cell[0])), 0), ncell[0] - 1)
         c1 = min(max(int(np.floor((x[i, 1] - lo[1]) * inv_cell[1])), 0), ncell[1] - 1)
         c2 = min(max(int(np.floor((x[i, 2] - lo[2]) * inv_cell[2])), 0), ncell[2] - 1)
+        e0 = 1.0 / inv_cell[0]
+        e1 = 1.0 / inv_cell[1]
+        e2 = 1.0 / inv_cell[2]
         cnt = 0
-        pos = offsets[i] if write else 0
-        for da in range(-1, 2):
+        pos = ii * stride if stride > 0 else (offsets[i] if write else 0)
+        end = pos + stride if stride > 0 else pos + (1 << 62)
+        for da in range(-reach[0], reach[0] + 1):
             a = c0 + da
             if a < 0 or a >= ncell[0]:
                 if periodic[0]:
                     a %= ncell[0]
                 else:
                     continue
-            for db in range(-1, 2):
+            ga = _axis_gap(x[i, 0], lo[0], e0, c0, da)
+            ga2 = ga * ga if ga > 0.0 else 0.0
+            if ga2 >= r2:
+                continue
+            for db in range(-reach[1], reach[1] + 1):
                 b = c1 + db
                 if b < 0 or b >= ncell[1]:
                     if periodic[1]:
                         b %= ncell[1]
                     else:
                         continue
-                for dc in range(-1, 2):
+                gb = _axis_gap(x[i, 1], lo[1], e1, c1, db)
+                gab2 = ga2 + (gb * gb if gb > 0.0 else 0.0)
+                if gab2 >= r2:
+                    continue
+                for dc in range(-reach[2], reach[2] + 1):
                     c = c2 + dc
                     if c < 0 or c >= ncell[2]:
                         if periodic[2]:
                             c %= ncell[2]
                         else:
                             continue
+                    gc = _axis_gap(x[i, 2], lo[2], e2, c2, dc)
+                    if gab2 + (gc * gc if gc > 0.0 else 0.0) >= r2:
+                        continue
                     cell = (a * ncell[1] + b) * ncell[2] + c
                     for j in range(cell_start[cell], cell_start[cell + 1]):
                         if j == i:
@@ -121,12 +152,21 @@ def _pairs(x, need, cell_start, ncell, lo, inv_cell, periodic, box, r2, counts, 
                                 e -= box[k] * np.rint(e / box[k])
                             s += e * e
                         if s < r2:
-                            if write:
+                            if write and pos < end:
                                 out[pos] = j
                                 pos += 1
                             cnt += 1
-        if not write:
-            counts[i] = cnt
+        counts[i] = cnt
+
+
+@njit(parallel=True, cache=True)
+def _compact(need, counts, offsets, buf, stride, out):
+    for ii in prange(need.shape[0]):
+        i = need[ii]
+        o = offsets[i]
+        b = ii * stride
+        for k in range(counts[i]):
+            out[o + k] = buf[b + k]
 
 
 @dataclass
@@ -134,28 +174,38 @@ class Grid:
     lo: np.ndarray
     inv_cell: np.ndarray
     ncell: np.ndarray
+    reach: np.ndarray    # (3,) cells per list radius along each axis (the stencil spans +-reach cells)
+
+
+CELLS_PER_RADIUS = 2   # cell edge = list radius / 2: the 5^3 stencil, pruned by distance, reads ~1/2 the
+                       # candidates of the 3^3 stencil of radius-sized cells
 
 
 def make_grid(x: np.ndarray, radius: float, domain_lo, domain_hi, periodic) -> Grid:
     lo = np.empty(3)
     inv = np.empty(3)
     nc = np.empty(3, np.int64)
+    reach = np.empty(3, np.int64)
     for k in range(3):
         if periodic[k]:
             L = domain_hi[k] - domain_lo[k]
-            n = int(np.floor(L / radius))
-            if n < 3:
-                raise SimulationError(f"periodic axis {'xyz'[k]} is {L:g} m long, shorter than three neighbour "
-                                      f"cells of {radius:g} m; enlarge the domain or reduce numerics.dx.")
-            lo[k], inv[k], nc[k] = domain_lo[k], n / L, n
+            # the stencil must not wrap onto itself: 2 reach + 1 distinct cells along the period
+            r = CELLS_PER_RADIUS
+            n = int(np.floor(L * r / radius))
+            if n < 2 * r + 1:
+                raise SimulationError(f"periodic axis {'xyz'[k]} is {L:g} m long, shorter than {2 * r + 1} neighbour "
+                                      f"cells of {radius / r:g} m (the list radius is {radius:g} m); enlarge the "
+                                      "domain or reduce numerics.dx.")
+            lo[k], inv[k], nc[k], reach[k] = domain_lo[k], n / L, n, r
         else:
             a, b = (float(x[:, k].min()), float(x[:, k].max())) if x.shape[0] else (0.0, 1.0)
-            n = max(1, int(np.floor((b - a) / radius)) + 1)
-            lo[k], inv[k], nc[k] = a, 1.0 / radius, n
+            r = CELLS_PER_RADIUS
+            n = max(1, int(np.floor((b - a) * r / radius)) + 1)
+            lo[k], inv[k], nc[k], reach[k] = a, r / radius, n, r
     if float(np.prod(nc.astype(float))) > 2.0e8:
         raise SimulationError(f"the neighbour grid would need {np.prod(nc.astype(float)):.3g} cells: particles are "
                               "spread over a far larger region than the kernel support (has the run blown up?)")
-    return Grid(lo, inv, nc)
+    return Grid(lo, inv, nc, reach)
 
 
 def sort_order(x: np.ndarray, radius: float, domain_lo, domain_hi, periodic) -> tuple[np.ndarray, Grid, np.ndarray]:
@@ -166,23 +216,40 @@ def sort_order(x: np.ndarray, radius: float, domain_lo, domain_hi, periodic) -> 
     return order, g, start
 
 
+ONE_PASS_MAX_ENTRIES = 1 << 26   # largest buffer (int32 entries) of the one-pass build
+
+
 def build_lists(x: np.ndarray, need: np.ndarray, grid: Grid, cell_start: np.ndarray, radius: float,
-                periodic, box: np.ndarray) -> NeighborList:
-    """CSR lists for particles with ``need``; ``x`` must already be in cell order."""
+                periodic, box: np.ndarray, cap_hint: int = 0) -> NeighborList:
+    """CSR lists for particles with ``need``; ``x`` must already be in cell order.
+
+    With ``cap_hint`` (the longest list of the previous build) the pairs are found in one pass
+    into a buffer of 1.25 cap_hint + 8 slots per particle and compacted; a particle with more
+    neighbours than that costs a second (writing) pass, never a lost neighbour."""
     n = x.shape[0]
     per = np.asarray(periodic, dtype=np.bool_)
     need = np.flatnonzero(need)
     counts = np.zeros(n, np.int64)
-    dummy_out = np.zeros(1, np.int32)
-    dummy_off = np.zeros(n + 1, np.int64)
-    _pairs(x, need, cell_start, grid.ncell, grid.lo, grid.inv_cell, per, box, radius * radius,
-           counts, dummy_out, dummy_off, False)
     offsets = np.zeros(n + 1, np.int64)
-    np.cumsum(counts, out=offsets[1:])
-    nbr = np.empty(int(offsets[-1]), np.int32)
-    _pairs(x, need, cell_start, grid.ncell, grid.lo, grid.inv_cell, per, box, radius * radius,
-           counts, nbr, offsets, True)
-    return NeighborList(offsets, nbr, radius, x.copy())
+    r2 = radius * radius
+    stride = int(1.25 * cap_hint) + 8 if cap_hint > 0 else 0
+    if stride > 0 and need.shape[0] * stride <= ONE_PASS_MAX_ENTRIES:
+        buf = np.empty(need.shape[0] * stride, np.int32)
+        _pairs(x, need, cell_start, grid.ncell, grid.reach, grid.lo, grid.inv_cell, per, box, r2,
+               counts, buf, offsets, stride, True)
+        np.cumsum(counts, out=offsets[1:])
+        nbr = np.empty(int(offsets[-1]), np.int32)
+        if counts.max(initial=0) <= stride:
+            _compact(need, counts, offsets, buf, stride, nbr)
+            return NeighborList(offsets, nbr, radius, x.copy(), int(counts.max(initial=0)))
+    else:
+        _pairs(x, need, cell_start, grid.ncell, grid.reach, grid.lo, grid.inv_cell, per, box, r2,
+               counts, np.zeros(1, np.int32), offsets, 0, False)
+        np.cumsum(counts, out=offsets[1:])
+        nbr = np.empty(int(offsets[-1]), np.int32)
+    _pairs(x, need, cell_start, grid.ncell, grid.reach, grid.lo, grid.inv_cell, per, box, r2,
+           counts, nbr, offsets, 0, True)
+    return NeighborList(offsets, nbr, radius, x.copy(), int(counts.max(initial=0)))
 
 
 def brute_force(x: np.ndarray, radius: float, box: np.ndarray) -> list[set[int]]:
@@ -232,11 +299,13 @@ def _with_wall_lists(start, nbr, is_wall):
 
 
 def build_material_and_wall_lists(x: np.ndarray, is_wall: np.ndarray, grid: Grid, cell_start: np.ndarray,
-                                  radius: float, periodic, box: np.ndarray) -> NeighborList:
+                                  radius: float, periodic, box: np.ndarray, cap_hint: int = 0) -> NeighborList:
     """Full lists for liquid and solid particles, transposed lists for the wall particles near them."""
-    nl = build_lists(x, ~is_wall, grid, cell_start, radius, periodic, box)
+    nl = build_lists(x, ~is_wall, grid, cell_start, radius, periodic, box, cap_hint)
+    if not is_wall.any():
+        return nl
     start, nbr = _with_wall_lists(nl.start, nl.nbr, is_wall)
-    return NeighborList(start, nbr, radius, nl.x_built)
+    return NeighborList(start, nbr, radius, nl.x_built, nl.max_count)
 
 
 @njit(cache=True)
@@ -305,24 +374,43 @@ def _component_roots(x, radius):
     return _flatten(parent)
 
 
+@njit(parallel=True, fastmath=True, cache=True)
+def _close_entries(x, start, nbr, sel, r2, box, close):
+    """close[k] = 1 for the list entries k = (a, b) with b > a, both ``sel``, |r_ab|^2 < r2."""
+    for a in prange(start.shape[0] - 1):
+        for k in range(start[a], start[a + 1]):
+            close[k] = 0
+            b = nbr[k]
+            if not sel[a] or b <= a or not sel[b]:
+                continue
+            dx, dy, dz = pair_vector(x, x, a, b, box)
+            if dx * dx + dy * dy + dz * dz < r2:
+                close[k] = 1
+
+
 @njit(cache=True)
 def list_component_roots(x, start, nbr, sel, radius, box):
     """Root index of each particle's cluster, particles with ``sel`` being joined when closer
     than ``radius`` (<= the list radius), from the neighbour lists (minimum image); particles
-    without ``sel`` are their own root."""
+    without ``sel`` are their own root.  The distance tests run in parallel, the union-find after
+    them serially (a's root is kept while its list is walked: one find per pair)."""
     n = x.shape[0]
     parent = np.arange(n)
-    r2 = radius * radius
+    close = np.empty(nbr.shape[0], np.uint8)
+    _close_entries(x, start, nbr, sel, radius * radius, box, close)
     for a in range(n):
         if not sel[a]:
             continue
+        ra = _find(parent, a)
         for k in range(start[a], start[a + 1]):
-            b = nbr[k]
-            if b <= a or not sel[b]:
+            if close[k] == 0:
                 continue
-            dx, dy, dz = pair_vector(x, x, a, b, box)
-            if dx * dx + dy * dy + dz * dz < r2:
-                _union(parent, a, b)
+            rb = _find(parent, nbr[k])
+            if ra < rb:              # the lower root index becomes the root (as _union)
+                parent[rb] = ra
+            elif rb < ra:
+                parent[ra] = rb
+                ra = rb
     return _flatten(parent)
 
 

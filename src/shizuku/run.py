@@ -228,7 +228,8 @@ class Simulation:
         # lists for liquid/solid particles, and for the wall particles next to them (their
         # pressure and ghost values are extrapolated from the liquid); far walls need none
         self.nl = neighbors.build_material_and_wall_lists(s.x, s.phase == WALL, grid, cell_start, radius, per,
-                                                          self.par.box)
+                                                          self.par.box,
+                                                          cap_hint=self.nl.max_count if self.nl is not None else 0)
         self.ws = Workspace.ensure(self.ws, s.n)
         if self.heat is not None:
             self.heat.reorder(s)

@@ -4,10 +4,12 @@ import numpy as np
 import pytest
 
 from shizuku import neighbors
+from shizuku.errors import SimulationError
 
 
 @pytest.mark.parametrize("periodic", [(False, False, False), (True, False, True), (True, True, True)])
-def test_lists_equal_brute_force(periodic):
+@pytest.mark.parametrize("cap_hint", [0, 3, 40])   # two passes; one pass overflowing (redone); one pass
+def test_lists_equal_brute_force(periodic, cap_hint):
     rng = np.random.default_rng(1)
     lo, hi = np.zeros(3), np.array([1.0, 0.8, 0.9])
     x = rng.uniform(lo, hi, size=(600, 3))
@@ -16,12 +18,48 @@ def test_lists_equal_brute_force(periodic):
     order, grid, start = neighbors.sort_order(x, radius, lo, hi, periodic)
     xs = np.ascontiguousarray(x[order])
     need = np.ones(len(xs), bool)
-    nl = neighbors.build_lists(xs, need, grid, start, radius, periodic, box)
+    nl = neighbors.build_lists(xs, need, grid, start, radius, periodic, box, cap_hint)
     ref = neighbors.brute_force(xs, radius, box)
+    assert nl.max_count == max(len(r) for r in ref)
     for i in range(len(xs)):
         got = nl.nbr[nl.start[i]:nl.start[i + 1]]
         assert len(set(got.tolist())) == len(got)
         assert set(got.tolist()) == ref[i]
+
+
+def test_short_periodic_axis():
+    """A period of 2.6 list radii holds 5 half-radius cells: the stencil (+-2 cells) just does not
+    meet its own image, and the lists stay exact; under 2.5 radii the grid is refused."""
+    rng = np.random.default_rng(3)
+    lo, hi = np.zeros(3), np.array([0.3 * 2.6, 0.3 * 4.4, 1.0])
+    x = rng.uniform(lo, hi, size=(400, 3))
+    periodic = (True, True, False)
+    box = np.array([hi[0], hi[1], 0.0])
+    order, grid, start = neighbors.sort_order(x, 0.3, lo, hi, periodic)
+    assert grid.ncell[0] == 5 and grid.reach.tolist() == [2, 2, 2]
+    xs = np.ascontiguousarray(x[order])
+    nl = neighbors.build_lists(xs, np.ones(len(xs), bool), grid, start, 0.3, periodic, box)
+    ref = neighbors.brute_force(xs, 0.3, box)
+    for i in range(len(xs)):
+        assert sorted(nl.nbr[nl.start[i]:nl.start[i + 1]].tolist()) == sorted(ref[i])
+    with pytest.raises(SimulationError, match="periodic axis x"):
+        neighbors.sort_order(x, 0.3, lo, np.array([0.3 * 2.4, 0.3 * 4.4, 1.0]), periodic)
+
+
+def test_list_components_equal_grid_components():
+    """Clusters from the lists (union-find over close list entries) = clusters found directly."""
+    rng = np.random.default_rng(4)
+    centres = rng.uniform(0, 1, (12, 3))
+    x = np.concatenate([c + rng.normal(0, 0.03, (40, 3)) for c in centres])
+    order, grid, start = neighbors.sort_order(x, 0.08, x.min(0), x.max(0), (False,) * 3)
+    xs = np.ascontiguousarray(x[order])
+    nl = neighbors.build_lists(xs, np.ones(len(xs), bool), grid, start, 0.08, (False,) * 3, np.zeros(3))
+    roots = neighbors.list_component_roots(xs, nl.start, nl.nbr, np.ones(len(xs), np.bool_), 0.05, np.zeros(3))
+    lab = neighbors.connected_components(xs, 0.05)
+    # the same partition: a root <-> label bijection
+    pairs = set(zip(roots.tolist(), lab.tolist()))
+    assert len(pairs) == len(set(roots.tolist())) == len(set(lab.tolist())) > 1
+    assert all(roots[roots] == roots) and all(roots <= np.arange(len(xs)))
 
 
 def test_counting_sort_orders_by_cell():

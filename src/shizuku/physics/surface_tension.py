@@ -70,13 +70,14 @@ def flat_surface_integral(h_over_dx: float) -> float:
     return total
 
 
-def subset_lists(x: np.ndarray, idx: np.ndarray, radius: float, lo, hi, periodic, box):
+def subset_lists(x: np.ndarray, idx: np.ndarray, radius: float, lo, hi, periodic, box, cap_hint: int = 0):
     """Neighbour lists among the particles ``idx`` within ``radius``: returns (idx in the lists'
-    order, NeighborList in subset numbering)."""
+    order, NeighborList in subset numbering); ``cap_hint`` as in ``neighbors.build_lists``."""
     xs = x[idx]
     order, grid, cs = sort_order(xs, radius, lo, hi, periodic)
     idx = idx[order]
-    nl = build_lists(np.ascontiguousarray(x[idx]), np.ones(idx.shape[0], np.bool_), grid, cs, radius, periodic, box)
+    nl = build_lists(np.ascontiguousarray(x[idx]), np.ones(idx.shape[0], np.bool_), grid, cs, radius, periodic, box,
+                     cap_hint)
     return idx, nl
 
 
@@ -229,6 +230,7 @@ class SurfaceTension:
         self.kappa_bump = None     # (N,) -4 c0 / dx^2 on surface particles (particle-scale roughness)
         self.normal_fit = None     # (N, 3) normal of the fitted quadric on surface particles (wetting only)
         self.fit_ok = None         # (N,) the fit was well posed (wetting only)
+        self._fit_cap = 0          # longest fit-neighbour list of the last step (buffer hint)
 
     def curvatures(self, s, ws, par):
         """Fit and smooth the curvature of the current surface (ws.surface, ws.normal)."""
@@ -243,7 +245,8 @@ class SurfaceTension:
             self.fit_ok = np.zeros(n, np.bool_)
         if idx.size == 0:
             return
-        idx, sl = subset_lists(s.x, idx, self.r_fit, self.lo, self.hi, self.periodic, self.box)
+        idx, sl = subset_lists(s.x, idx, self.r_fit, self.lo, self.hi, self.periodic, self.box, self._fit_cap)
+        self._fit_cap = sl.max_count
         k1 = np.zeros(idx.size)
         k2 = np.zeros(idx.size)
         c0 = np.zeros(idx.size)
