@@ -177,35 +177,46 @@ class Grid:
     reach: np.ndarray    # (3,) cells per list radius along each axis (the stencil spans +-reach cells)
 
 
-CELLS_PER_RADIUS = 2   # cell edge = list radius / 2: the 5^3 stencil, pruned by distance, reads ~1/2 the
-                       # candidates of the 3^3 stencil of radius-sized cells
-
-
-def make_grid(x: np.ndarray, radius: float, domain_lo, domain_hi, periodic) -> Grid:
+def _grid(x, radius, domain_lo, domain_hi, periodic, r):
+    """Cells of edge >= radius / r along every axis (the stencil then spans +-r cells)."""
     lo = np.empty(3)
     inv = np.empty(3)
     nc = np.empty(3, np.int64)
-    reach = np.empty(3, np.int64)
     for k in range(3):
         if periodic[k]:
             L = domain_hi[k] - domain_lo[k]
-            # the stencil must not wrap onto itself: 2 reach + 1 distinct cells along the period
-            r = CELLS_PER_RADIUS
+            # the stencil must not wrap onto itself: 2 r + 1 distinct cells along the period
             n = int(np.floor(L * r / radius))
             if n < 2 * r + 1:
                 raise SimulationError(f"periodic axis {'xyz'[k]} is {L:g} m long, shorter than {2 * r + 1} neighbour "
                                       f"cells of {radius / r:g} m (the list radius is {radius:g} m); enlarge the "
                                       "domain or reduce numerics.dx.")
-            lo[k], inv[k], nc[k], reach[k] = domain_lo[k], n / L, n, r
+            lo[k], inv[k], nc[k] = domain_lo[k], n / L, n
         else:
             a, b = (float(x[:, k].min()), float(x[:, k].max())) if x.shape[0] else (0.0, 1.0)
-            r = CELLS_PER_RADIUS
             n = max(1, int(np.floor((b - a) * r / radius)) + 1)
-            lo[k], inv[k], nc[k], reach[k] = a, r / radius, n, r
+            lo[k], inv[k], nc[k] = a, r / radius, n
+    return lo, inv, nc
+
+
+def make_grid(x: np.ndarray, radius: float, domain_lo, domain_hi, periodic) -> Grid:
+    """The cell grid of the particles ``x``: cells of half the list radius (a 5^3 stencil, pruned
+    by distance) where they number no more than the particles, else of the list radius (3^3).
+    Half-radius cells cut the pair search by ~8 % on a compact drop (collision, 12.4 against
+    13.5 ms per build); over a large, sparsely filled box (the film's 586,000 wall particles in a
+    domain of 20 M such cells) the counting sort over the cells would cost more than it saves."""
+    r = 2
+    lo, inv, nc = _grid(x, radius, domain_lo, domain_hi, periodic, r)
+    if float(np.prod(nc.astype(float))) > max(x.shape[0], 1):
+        try:
+            lo, inv, nc = _grid(x, radius, domain_lo, domain_hi, periodic, 1)
+            r = 1
+        except SimulationError:   # a period of 2.5-3 radii holds 5 half cells but not 3 whole ones
+            pass
     if float(np.prod(nc.astype(float))) > 2.0e8:
         raise SimulationError(f"the neighbour grid would need {np.prod(nc.astype(float)):.3g} cells: particles are "
                               "spread over a far larger region than the kernel support (has the run blown up?)")
-    return Grid(lo, inv, nc, reach)
+    return Grid(lo, inv, nc, np.full(3, r, np.int64))
 
 
 def sort_order(x: np.ndarray, radius: float, domain_lo, domain_hi, periodic) -> tuple[np.ndarray, Grid, np.ndarray]:
