@@ -129,7 +129,13 @@ class BoxContainer:
 
 
     def push_out(self, x: np.ndarray, t: float) -> int:
-        """Move points that entered the solid shell back onto the wall surface (in place).
+        """Move points that entered the solid shell back out of it, to the nearest point outside
+        (in place): into the inside box, or out through an outer face of the shell, or past the
+        plane of an open face — whichever is closest (a closest-point projection).  A point that
+        slipped into the end of a side wall from beyond an open face (liquid flowing round the
+        gate's edge) thus goes back out the way it came, instead of across the wall's thickness
+        into the inside (measured on the film: a 1.35 mm jump, i.e. 6 m/s through the velocity
+        update, before this).
 
         A last-resort non-penetration guard applied after the position correction; returns the
         number of points moved."""
@@ -137,18 +143,30 @@ class BoxContainer:
         if bad.size == 0:
             return 0
         p = self.tilt.local(x[bad])
+        eps = 1e-6 * self.dx   # a hair beyond, so the frame round trip cannot leave it in the wall
+        th = self.layers * self.dx
+        # candidate 1: into the inside box (closed faces clamped; an open face has no wall)
+        q = p.copy()
         for k in range(3):
-            for side, face in (("-", f"-{'xyz'[k]}"), ("+", f"+{'xyz'[k]}")):
-                if face in self.open:
-                    continue
-                eps = 1e-6 * self.dx   # a hair inside, so the frame round trip cannot leave it in the wall
-                if side == "-":
-                    m = p[:, k] < self.lo[k]
-                    p[m, k] = self.lo[k] + eps
-                else:
-                    m = p[:, k] > self.hi[k]
-                    p[m, k] = self.hi[k] - eps
-        x[bad] = self.tilt.world(p)
+            q[:, k] = np.clip(q[:, k], self.lo[k] + eps, self.hi[k] - eps)
+        best = q
+        dist = np.linalg.norm(q - p, axis=1)
+        # candidates along one axis: out through the shell's outer faces, or past an open face's plane
+        for k in range(3):
+            targets = [self.lo[k] - th - eps, self.hi[k] + th + eps]
+            if f"-{'xyz'[k]}" in self.open:
+                targets.append(self.lo[k] - eps)
+            if f"+{'xyz'[k]}" in self.open:
+                targets.append(self.hi[k] + eps)
+            for tk in targets:
+                d = np.abs(tk - p[:, k])
+                m = d < dist
+                if m.any():
+                    best = best.copy() if best is q else best
+                    best[m] = p[m]
+                    best[m, k] = tk
+                    dist[m] = d[m]
+        x[bad] = self.tilt.world(best)
         return int(bad.size)
 
 

@@ -95,3 +95,20 @@ def test_tilted_tank_and_liquid_rotate_together():
     x = l1 - np.array([0.0, 0.0, 1.5e-3])       # push the liquid down into the tilted floor
     moved = w1[0].push_out(x, 0.0)
     assert moved > 0 and not w1[0].inside(x, 0.0).any()
+
+
+def test_push_out_takes_the_nearest_exit():
+    """A point that slipped into the end of a side wall from beyond an open face leaves the way it
+    came (past the open face's plane), not across the wall into the inside; a point that pressed
+    into the floor from the inside goes back up onto the inner face; a point deep in the outer half
+    of a wall goes out through the outer face."""
+    cfg = _tank(open=["+z", "+x"])
+    w = geometry.build_walls(cfg)[0]          # inside [0, 4] x [0, 4] x [0, 6] mm, 3 layers of 1 mm
+    x = np.array([[0.004 - 1e-6, 0.0055, 0.002],     # end of the +y side wall, just inside its end face
+                  [0.002, 0.002, -0.0004],           # 0.4 mm into the floor from above
+                  [0.002, -0.0026, 0.003]])          # 2.6 mm into the -y wall: 0.4 mm from its outer face
+    assert w.inside(x, 0.0).all()
+    assert w.push_out(x, 0.0) == 3 and not w.inside(x, 0.0).any()
+    assert x[0, 0] > 0.004 and np.isclose(x[0, 1], 0.0055) and np.isclose(x[0, 0], 0.004, atol=1e-8)
+    assert np.isclose(x[1, 2], 0.0, atol=1e-8) and np.allclose(x[1, :2], 0.002)
+    assert x[2, 1] < -0.003 and np.isclose(x[2, 1], -0.003, atol=1e-8)
