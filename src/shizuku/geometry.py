@@ -146,11 +146,8 @@ class BoxContainer:
         eps = 1e-6 * self.dx   # a hair beyond, so the frame round trip cannot leave it in the wall
         th = self.layers * self.dx
         # candidate 1: into the inside box (closed faces clamped; an open face has no wall)
-        q = p.copy()
-        for k in range(3):
-            q[:, k] = np.clip(q[:, k], self.lo[k] + eps, self.hi[k] - eps)
-        best = q
-        dist = np.linalg.norm(q - p, axis=1)
+        best = np.clip(p, self.lo + eps, self.hi - eps)
+        dist = np.linalg.norm(best - p, axis=1)
         # candidates along one axis: out through the shell's outer faces, or past an open face's plane
         for k in range(3):
             targets = [self.lo[k] - th - eps, self.hi[k] + th + eps]
@@ -161,11 +158,9 @@ class BoxContainer:
             for tk in targets:
                 d = np.abs(tk - p[:, k])
                 m = d < dist
-                if m.any():
-                    best = best.copy() if best is q else best
-                    best[m] = p[m]
-                    best[m, k] = tk
-                    dist[m] = d[m]
+                best[m] = p[m]
+                best[m, k] = tk
+                dist[m] = d[m]
         x[bad] = self.tilt.world(best)
         return int(bad.size)
 

@@ -250,9 +250,10 @@ def build_lists(x: np.ndarray, need: np.ndarray, grid: Grid, cell_start: np.ndar
                counts, buf, offsets, stride, True)
         np.cumsum(counts, out=offsets[1:])
         nbr = np.empty(int(offsets[-1]), np.int32)
-        if counts.max(initial=0) <= stride:
+        longest = int(counts.max(initial=0))
+        if longest <= stride:
             _compact(need, counts, offsets, buf, stride, nbr)
-            return NeighborList(offsets, nbr, radius, x.copy(), int(counts.max(initial=0)))
+            return NeighborList(offsets, nbr, radius, x.copy(), longest)
     else:
         _pairs(x, need, cell_start, grid.ncell, grid.reach, grid.lo, grid.inv_cell, per, box, r2,
                counts, np.zeros(1, np.int32), offsets, 0, False)
@@ -328,12 +329,17 @@ def _find(parent, a):
 
 
 @njit(cache=True)
-def _union(parent, a, b):
-    """Join the clusters of a and b (the lower root index becomes the root)."""
-    ra = _find(parent, a)
-    rb = _find(parent, b)
+def _link(parent, ra, rb):
+    """Join the clusters of the roots ra and rb (the lower index becomes the root); returns it."""
     if ra != rb:
         parent[max(ra, rb)] = min(ra, rb)
+    return min(ra, rb)
+
+
+@njit(cache=True)
+def _union(parent, a, b):
+    """Join the clusters of a and b."""
+    _link(parent, _find(parent, a), _find(parent, b))
 
 
 @njit(cache=True)
@@ -416,12 +422,7 @@ def list_component_roots(x, start, nbr, sel, radius, box):
         for k in range(start[a], start[a + 1]):
             if close[k] == 0:
                 continue
-            rb = _find(parent, nbr[k])
-            if ra < rb:              # the lower root index becomes the root (as _union)
-                parent[rb] = ra
-            elif rb < ra:
-                parent[ra] = rb
-                ra = rb
+            ra = _link(parent, ra, _find(parent, nbr[k]))
     return _flatten(parent)
 
 
