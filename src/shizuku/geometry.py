@@ -69,6 +69,57 @@ class Tilt:
         return x if self.identity else self.pivot + (x - self.pivot) @ self.R
 
 
+def plane_exits(p: np.ndarray, planes) -> tuple[np.ndarray, np.ndarray]:
+    """Exit candidates of points ``p`` (m, 3) inside a solid region bounded by axis-aligned
+    planes: for each (axis k, value) in ``planes`` the point moved onto that plane along k.
+    Returns (candidates (K, m, 3), distances (K, m))."""
+    cands = np.repeat(p[None], len(planes), axis=0)
+    dist = np.empty((len(planes), p.shape[0]))
+    for i, (k, value) in enumerate(planes):
+        cands[i, :, k] = value
+        dist[i] = np.abs(value - p[:, k])
+    return cands, dist
+
+
+def push_out_of_walls(walls, x: np.ndarray, t: float) -> int:
+    """The non-penetration guard: move every point of ``x`` that lies inside a wall's solid region
+    to its nearest exit that lies in no wall (in place; a closest-point projection onto the free
+    space).  Each wall a point is in offers its exits (``exits``: through each of its faces, and for
+    a container into its inside); the nearest one inside none of ``walls`` is taken.  So a point
+    leaves by the face it came through unless another wall closes that face: where the tank's side
+    wall stands on the slope's top edge a point can be in both, and the tank's own nearest free exit
+    is across its wall (1.5 mm, measured on the film: 10 m/s through the velocity update) while the
+    slope's surface is 0.04 mm away.  A last resort after the position correction; returns the
+    number of points moved."""
+    inside = np.stack([w.inside(x, t) for w in walls]) if walls else np.zeros((0, x.shape[0]), bool)
+    bad = np.flatnonzero(inside.any(axis=0))
+    if bad.size == 0:
+        return 0
+    cands, dists = [], []
+    for w, ins in zip(walls, inside[:, bad]):
+        if ins.any():
+            c, d = w.exits(x[bad])
+            d[:, ~ins] = np.inf            # a wall offers exits only to the points it holds
+            cands.append(c)
+            dists.append(d)
+    cands, dist = np.concatenate(cands), np.concatenate(dists)
+    order = np.argsort(dist, axis=0)
+    cols = np.arange(bad.size)
+    chosen = order[0].copy()               # the nearest, should no exit be free of every wall
+    open_ = np.ones(bad.size, bool)
+    for rank in range(order.shape[0]):
+        pick = cands[order[rank], cols]
+        free = open_ & np.isfinite(dist[order[rank], cols])
+        for w in walls:
+            free &= ~w.inside(pick, t)
+        chosen[free] = order[rank][free]
+        open_ &= ~free
+        if not open_.any():
+            break
+    x[bad] = cands[chosen, cols]
+    return int(bad.size)
+
+
 class BoxContainer:
     """A container whose inside is [lo, hi] (in its own frame, tilted by ``tilt_deg`` about y);
     wall layers fill the shell around it except on open faces."""
@@ -128,41 +179,33 @@ class BoxContainer:
         return within & shell
 
 
-    def push_out(self, x: np.ndarray, t: float) -> int:
-        """Move points that entered the solid shell back out of it, to the nearest point outside
-        (in place): into the inside box, or out through an outer face of the shell, or past the
-        plane of an open face — whichever is closest (a closest-point projection).  A point that
-        slipped into the end of a side wall from beyond an open face (liquid flowing round the
-        gate's edge) thus goes back out the way it came, instead of across the wall's thickness
-        into the inside (measured on the film: a 1.35 mm jump, i.e. 6 m/s through the velocity
-        update, before this).
-
-        A last-resort non-penetration guard applied after the position correction; returns the
-        number of points moved."""
-        bad = np.flatnonzero(self.inside(x, t))
-        if bad.size == 0:
-            return 0
-        p = self.tilt.local(x[bad])
+    def exits(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Exit candidates (world, (K, m, 3)) and distances (K, m) of points ``x`` in the shell:
+        into the inside box (closed faces clamped; an open face has no wall), out through an outer
+        face of the shell, or past the plane of an open face.  A point that slipped into the end
+        of a side wall from beyond an open face (liquid flowing round the gate's edge) thus goes
+        back out the way it came, instead of across the wall's thickness into the inside
+        (measured on the film: a 1.35 mm jump, i.e. 6 m/s through the velocity update, before)."""
+        p = self.tilt.local(x)
         eps = 1e-6 * self.dx   # a hair beyond, so the frame round trip cannot leave it in the wall
         th = self.layers * self.dx
-        # candidate 1: into the inside box (closed faces clamped; an open face has no wall)
-        best = np.clip(p, self.lo + eps, self.hi - eps)
-        dist = np.linalg.norm(best - p, axis=1)
-        # candidates along one axis: out through the shell's outer faces, or past an open face's plane
+        planes = []
         for k in range(3):
-            targets = [self.lo[k] - th - eps, self.hi[k] + th + eps]
+            planes += [(k, self.lo[k] - th - eps), (k, self.hi[k] + th + eps)]
             if f"-{'xyz'[k]}" in self.open:
-                targets.append(self.lo[k] - eps)
+                planes.append((k, self.lo[k] - eps))
             if f"+{'xyz'[k]}" in self.open:
-                targets.append(self.hi[k] + eps)
-            for tk in targets:
-                d = np.abs(tk - p[:, k])
-                m = d < dist
-                best[m] = p[m]
-                best[m, k] = tk
-                dist[m] = d[m]
-        x[bad] = self.tilt.world(best)
-        return int(bad.size)
+                planes.append((k, self.hi[k] + eps))
+        cands, dist = plane_exits(p, planes)
+        inner = np.clip(p, self.lo + eps, self.hi - eps)
+        cands = np.concatenate([inner[None], cands])
+        dist = np.concatenate([np.linalg.norm(inner - p, axis=1)[None], dist])
+        world = self.tilt.world(cands.reshape(-1, 3)).reshape(cands.shape)
+        return world, dist
+
+    def push_out(self, x: np.ndarray, t: float) -> int:
+        """This wall alone as the guard (:func:`push_out_of_walls`)."""
+        return push_out_of_walls([self], x, t)
 
 
 class InclinedPlane:
@@ -189,13 +232,24 @@ class InclinedPlane:
         return (s > 0) & (s < self.length) & (np.abs(y) < self.width / 2) & (n < 0) & (n > -self.layers * self.dx)
 
 
+    def exits(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Exit candidates (world, (K, m, 3)) and distances (K, m) of points ``x`` in the slab:
+        through its surface, underside, uphill or downhill end, or a side edge (in the slab's frame
+        s, y, n).  Liquid running round the slope's uphill end (beside the tank, below the slope's
+        top edge) meets that end face first; projected onto the surface instead it was lifted by
+        the depth it had reached — measured on the film: 0.54 mm in one step, 3.7 m/s through the
+        velocity update, spray that left the domain."""
+        frame = np.stack([self.down, self.ey, self.normal])        # rows: the s, y, n axes
+        p = (x - self.origin) @ frame.T
+        eps = 1e-6 * self.dx   # a hair beyond, so rounding cannot leave it in the slab
+        th = self.layers * self.dx
+        cands, dist = plane_exits(p, [(2, eps), (2, -th - eps), (0, -eps), (0, self.length + eps),
+                                      (1, -self.width / 2 - eps), (1, self.width / 2 + eps)])
+        return self.origin + cands @ frame, dist
+
     def push_out(self, x: np.ndarray, t: float) -> int:
-        bad = np.flatnonzero(self.inside(x, t))
-        if bad.size:
-            # onto the surface and a hair above it (rounding must not leave n < 0)
-            n = (x[bad] - self.origin) @ self.normal - 1e-6 * self.dx
-            x[bad] -= n[:, None] * self.normal
-        return int(bad.size)
+        """This wall alone as the guard (:func:`push_out_of_walls`)."""
+        return push_out_of_walls([self], x, t)
 
 
 WALL_BUILDERS = {"box": BoxContainer, "plane": InclinedPlane}

@@ -295,7 +295,7 @@ class Simulation:
     def _guard(self, s: ParticleState) -> None:
         liq = np.flatnonzero(s.phase == LIQUID)
         x = s.x[liq]
-        moved = sum(w.push_out(x, self.t) for w in self.walls)
+        moved = geometry.push_out_of_walls(self.walls, x, self.t)
         if moved:
             s.x[liq] = x
             self.guard_count += moved

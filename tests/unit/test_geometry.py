@@ -1,5 +1,6 @@
 import numpy as np
 
+import shizuku
 from shizuku import geometry
 from shizuku.config import config_from_tree
 from shizuku.state import WALL
@@ -112,3 +113,58 @@ def test_push_out_takes_the_nearest_exit():
     assert x[0, 0] > 0.004 and np.isclose(x[0, 1], 0.0055) and np.isclose(x[0, 0], 0.004, atol=1e-8)
     assert np.isclose(x[1, 2], 0.0, atol=1e-8) and np.allclose(x[1, :2], 0.002)
     assert x[2, 1] < -0.003 and np.isclose(x[2, 1], -0.003, atol=1e-8)
+
+
+def test_plane_push_out_takes_the_nearest_face():
+    """A point that slipped into the film slope's slab through its uphill end face (liquid running
+    round the tank beside the slope's top edge) leaves through that end face, not up through the
+    surface; one just under the surface goes onto the surface; one near a side edge out past it."""
+    cfg = shizuku.load_case("film-solidification")
+    slope = geometry.build_walls(cfg)[1]
+    th = cfg.wall_layers * cfg.numerics.dx
+    # in the slab's frame (s along the slope, y across, n up from the surface)
+    local = np.array([[2e-5, -0.018, -0.5e-3],        # 0.02 mm past the uphill end, 0.5 mm deep
+                      [0.010, 0.0, -0.1e-3],           # 0.1 mm under the surface
+                      [0.050, 0.06 - 3e-5, -0.4e-3]])  # 0.03 mm inside the +y side edge
+    frame = np.stack([slope.down, slope.ey, slope.normal])
+    x = slope.origin + local @ frame
+    assert slope.inside(x, 0.0).all() and th > 1e-3
+    assert slope.push_out(x, 0.0) == 3 and not slope.inside(x, 0.0).any()
+    back = (x - slope.origin) @ frame.T
+    assert np.isclose(back[0, 0], 0.0, atol=1e-8) and back[0, 0] < 0 and np.allclose(back[0, 1:], local[0, 1:])
+    assert np.isclose(back[1, 2], 0.0, atol=1e-8) and back[1, 2] > 0 and np.allclose(back[1, :2], local[1, :2])
+    assert np.isclose(back[2, 1], 0.06, atol=1e-8) and back[2, 1] > 0.06 and np.allclose(back[2, [0, 2]], local[2, [0, 2]])
+
+
+def test_guard_exit_is_free_of_every_wall():
+    """Where the tank's side wall stands on the slope's top edge, the slope's nearest exit (its
+    uphill end face) leads into the tank's wall: the guard takes the next one, up through the
+    slope's surface, and leaves the point in no wall."""
+    cfg = shizuku.load_case("film-solidification")
+    walls = geometry.build_walls(cfg)
+    slope = walls[1]
+    frame = np.stack([slope.down, slope.ey, slope.normal])
+    local = np.array([[2e-5, 0.01749, -5e-5]])    # 0.02 mm into the slope's end, 0.05 mm deep
+    x = slope.origin + local @ frame
+    assert slope.inside(x, 0.0).all() and not walls[0].inside(x, 0.0).any()
+    alone = x.copy()
+    slope.push_out(alone, 0.0)
+    assert walls[0].inside(alone, 0.0).all()       # the slope alone sends it into the tank's wall
+    assert geometry.push_out_of_walls(walls, x, 0.0) == 1
+    assert not any(w.inside(x, 0.0).any() for w in walls)
+    back = (x - slope.origin) @ frame.T
+    assert np.isclose(back[0, 2], 0.0, atol=1e-8) and np.allclose(back[0, :2], local[0, :2])
+
+
+def test_guard_combines_the_exits_of_overlapping_walls():
+    """A point in both the tank's wall and the slope's end (the measured film case, 5 µm uphill of
+    the gate plane, 0.04 mm under the slope's surface line): the tank's own free exit is across its
+    1.5 mm wall into the inside, the slope's surface is 0.04 mm away: the guard takes the latter."""
+    cfg = shizuku.load_case("film-solidification")
+    walls = geometry.build_walls(cfg)
+    x = np.array([[-5.48e-6, 0.0174944, -3.558e-5]])
+    assert walls[0].inside(x, 0.0).all() and walls[1].inside(x, 0.0).all()
+    x0 = x.copy()
+    assert geometry.push_out_of_walls(walls, x, 0.0) == 1
+    assert not any(w.inside(x, 0.0).any() for w in walls)
+    assert np.linalg.norm(x - x0) < 5e-5
