@@ -27,7 +27,7 @@ class NeighborList:
     max_count: int = 0   # longest list of a built (non-wall) particle: the next build's buffer hint
 
     def max_displacement(self, x: np.ndarray, box: np.ndarray) -> float:
-        return float(_max_disp(x, self.x_built, box))
+        return float(_max_disp(x[:self.x_built.shape[0]], self.x_built, box))   # (rows past it: far walls)
 
 
 @njit(parallel=True, fastmath=True, cache=True)
@@ -311,12 +311,15 @@ def _with_wall_lists(start, nbr, is_wall):
 
 
 def build_material_and_wall_lists(x: np.ndarray, is_wall: np.ndarray, grid: Grid, cell_start: np.ndarray,
-                                  radius: float, periodic, box: np.ndarray, cap_hint: int = 0) -> NeighborList:
-    """Full lists for liquid and solid particles, transposed lists for the wall particles near them."""
+                                  radius: float, periodic, box: np.ndarray, cap_hint: int = 0,
+                                  n_total: int | None = None) -> NeighborList:
+    """Full lists for liquid and solid particles, transposed lists for the wall particles near them.
+    ``n_total``: the lists cover the first ``x.shape[0]`` of that many particles; the rest (far
+    walls) get empty rows."""
     nl = build_lists(x, ~is_wall, grid, cell_start, radius, periodic, box, cap_hint)
-    if not is_wall.any():
-        return nl
-    start, nbr = _with_wall_lists(nl.start, nl.nbr, is_wall)
+    start, nbr = (nl.start, nl.nbr) if not is_wall.any() else _with_wall_lists(nl.start, nl.nbr, is_wall)
+    if n_total is not None and n_total > x.shape[0]:
+        start = np.concatenate([start, np.full(n_total - x.shape[0], start[-1], start.dtype)])
     return NeighborList(start, nbr, radius, nl.x_built, nl.max_count)
 
 

@@ -128,6 +128,8 @@ class Simulation:
         self._interval = {"sweeps": 0, "steps": 0, "sweeps_max": 0, "err_max": 0.0, "nonconv": 0}
         self.nl = None
         self.ws = None
+        self.n_active = 0            # particles in the neighbour lists (the head of the state, see rebuild)
+        self._active_box = None
         self.grid_lo = self.grid_hi = None
         self.diag = Diagnostics(self.out / "diagnostics.csv" if self.out else Path("/dev/null"))
         self.dt_last = cfg.time.dt_max
@@ -217,22 +219,55 @@ class Simulation:
 
     # -- neighbours -----------------------------------------------------------------------
     def rebuild(self) -> None:
+        """Neighbour lists in cell order, over the active particles only (:meth:`_select_active`):
+        the liquid and solid, and the wall particles near them.  They are the first ``n_active``
+        rows of the state; the far walls stay behind them, untouched, with empty lists."""
         s = self.state
         per = self.cfg.domain.periodic
         for k in range(3):
             if per[k]:
                 s.x[:, k] = self.lo[k] + np.mod(s.x[:, k] - self.lo[k], self.hi[k] - self.lo[k])
         radius = (2.0 + self.cfg.numerics.skin) * self.par.h
-        order, grid, cell_start = neighbors.sort_order(s.x, radius, self.lo, self.hi, per)
-        s.permute(order)
+        self._select_active(radius)
+        na = self.n_active
+        order, grid, cell_start = neighbors.sort_order(s.x[:na], radius, self.lo, self.hi, per)
+        s.permute_head(order)
         # lists for liquid/solid particles, and for the wall particles next to them (their
         # pressure and ghost values are extrapolated from the liquid); far walls need none
-        self.nl = neighbors.build_material_and_wall_lists(s.x, s.phase == WALL, grid, cell_start, radius, per,
-                                                          self.par.box,
-                                                          cap_hint=self.nl.max_count if self.nl is not None else 0)
+        self.nl = neighbors.build_material_and_wall_lists(s.x[:na], s.phase[:na] == WALL, grid, cell_start, radius,
+                                                          per, self.par.box,
+                                                          cap_hint=self.nl.max_count if self.nl is not None else 0,
+                                                          n_total=s.n)
         self.ws = Workspace.ensure(self.ws, s.n)
         if self.heat is not None:
             self.heat.reorder(s)
+
+    ACTIVE_MARGIN = 4.0   # list radii between the liquid's bounding box and the active region's edge
+
+    def _select_active(self, radius: float) -> None:
+        """Keep the wall particles that can neighbour the liquid (and solid) before the next
+        selection at the head of the state.  The region is the bounding box of the non-wall
+        particles grown by ACTIVE_MARGIN + 1 list radii; it is chosen again (one full permutation)
+        only when that bounding box comes within one list radius of its edge, or when particles
+        were removed.  The film's slope alone is 576,000 wall particles, of which a few thousand
+        are near the liquid: sorting and permuting all of them at every rebuild cost 52 of the
+        117 ms of a rebuild (measured 2026-12-15)."""
+        s = self.state
+        mat = s.phase != WALL
+        per = np.asarray(self.cfg.domain.periodic)
+        if not mat.any() or not (s.phase == WALL).any() or per.any():
+            self.n_active, self._active_box = s.n, None    # (a periodic image may be anywhere)
+            return
+        lo, hi = s.x[mat].min(axis=0), s.x[mat].max(axis=0)
+        box = self._active_box
+        if (box is not None and box[2] == s.n and np.all(lo - radius >= box[0]) and np.all(hi + radius <= box[1])):
+            return
+        grow = (self.ACTIVE_MARGIN + 1.0) * radius
+        blo, bhi = lo - grow, hi + grow
+        active = mat | np.all((s.x >= blo) & (s.x <= bhi), axis=1)
+        s.permute(np.concatenate([np.flatnonzero(active), np.flatnonzero(~active)]))
+        self.n_active = int(active.sum())
+        self._active_box = (blo, bhi, s.n)
 
     def _needs_rebuild(self, dt: float, vmax: float) -> bool:
         disp = self.nl.max_displacement(self.state.x, self.par.box)
@@ -435,6 +470,7 @@ class Simulation:
             if not final:
                 # a resumed run rebuilds its lists (and cell order) on restore; doing the same here
                 # keeps both on the same summation order, so resuming is bit-for-bit
+                self._active_box = None
                 self.rebuild()
 
     def _reset_interval(self) -> None:

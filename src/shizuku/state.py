@@ -45,6 +45,12 @@ class ParticleState:
         for name, a in self.arrays().items():
             setattr(self, name, np.ascontiguousarray(a[order]))
 
+    def permute_head(self, order: np.ndarray) -> None:
+        """Reorder the first ``order.size`` rows of every per-particle array (in place)."""
+        m = order.shape[0]
+        for a in self.arrays().values():
+            a[:m] = a[:m][order]
+
     def keep(self, mask: np.ndarray) -> None:
         for name, a in self.arrays().items():
             setattr(self, name, np.ascontiguousarray(a[mask]))
