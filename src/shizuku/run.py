@@ -303,17 +303,17 @@ class Simulation:
                 self._fail(f"non-finite {name} (NaN or Inf)", mat[np.flatnonzero(bad)])
         x = s.x[liq]
         idx = np.flatnonzero(liq)
-        out = self._outside(x)
-        if out.any() and self.cfg.domain.on_exit == "remove":
-            self._remove(idx[out])
-            s, liq = self.state, self.state.phase == LIQUID
-            x, idx = s.x[liq], np.flatnonzero(liq)
-        elif out.any():
-            self._fail("particle left the domain", idx[out])
         for i, w in enumerate(self.walls):
             inside = w.inside(x, self.t)
             if inside.any():
                 self._fail(f"liquid particle crossed into wall[{i}]", idx[inside])
+        # last, as removing particles (on_exit = "remove") is the one change a check makes: a
+        # failing check never follows it, so the step's backup needs only the arrays it changes
+        out = self._outside(x)
+        if out.any() and self.cfg.domain.on_exit == "remove":
+            self._remove(idx[out])
+        elif out.any():
+            self._fail("particle left the domain", idx[out])
 
     def _remove(self, which: np.ndarray) -> None:
         """domain.on_exit = 'remove': delete the liquid particles ``which`` (left the domain)."""
@@ -362,16 +362,16 @@ class Simulation:
             self.rebuild()
         s = self.state
         changed = _STEP_CHANGES + (_THERMAL_CHANGES if self.heat is not None else ())
-        if self.cfg.domain.on_exit == "remove":   # check() may delete particles: keep every array
-            changed = tuple(s.arrays())
-        backup = {k: getattr(s, k).copy() for k in changed}
+        # the step changes the active head only (the far walls behind it have no neighbours)
+        na = self.n_active
+        backup = {k: getattr(s, k)[:na].copy() for k in changed}
         info = advance(s, self.nl, self.par, dt, self.ws, guard=self._guard if self.walls else None,
                        tension=self.tension, heat=self.heat)
         try:
             self.check()
         except SimulationError:
             for k, a in backup.items():
-                setattr(s, k, a)
+                getattr(s, k)[:na] = a
             raise
         self.t += dt
         self.step += 1
@@ -558,6 +558,10 @@ class Simulation:
             if self.out is not None:
                 self.diag.write()
                 self.write_checkpoint()
+                # the case's figures so far (a resumed run overwrites them when it ends)
+                summary = self.summary("interrupted")
+                summary["wall_time_total_s"] = _time.perf_counter() - t_wall
+                write_text(self.out / "summary.json", json.dumps(summary, indent=2) + "\n")
             raise Interrupted(str(exc) or "SIGINT") from None
         finally:
             self._restore_signals(old)

@@ -76,3 +76,24 @@ def test_sigkill_and_resume_equals_uninterrupted(tmp_path):
     d0, d1 = read_csv(ref / "diagnostics.csv"), read_csv(out / "diagnostics.csv")
     assert d0["time"] == d1["time"]
     assert d0["kinetic_energy"] == d1["kinetic_energy"]
+
+
+def test_sigint_writes_checkpoint_and_interim_summary(tmp_path):
+    """Ctrl-C (SIGINT) stops a run with exit status 130, a checkpoint and a summary marked
+    'interrupted' holding the figures so far; resuming finishes it and marks it 'completed'."""
+    out = tmp_path / "run"
+    proc = subprocess.Popen(_cli("run", "poiseuille", "--out", str(out), "--quiet", *ARGS),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.time() + 120
+    while not (out / "checkpoint.h5").exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    time.sleep(0.5)
+    assert proc.poll() is None, "the run ended before it could be interrupted"
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=120) == 130
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and 0 < summary["time"] < 0.25 and summary["steps"] > 0
+    _files_readable(out)
+    subprocess.run(_cli("run", "--resume", str(out), "--quiet"), check=True)
+    done = json.loads((out / "summary.json").read_text())
+    assert done["status"] == "completed" and np.isclose(done["time"], 0.25)
