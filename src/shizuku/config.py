@@ -60,7 +60,8 @@ class NumericsSection(_Section):
 
 
 class TimeSection(_Section):
-    cfl: float = _f(0.25, "-", "advective limit: dt <= cfl * h / max|v|", gt=0.0, le=1.0)
+    cfl: float = _f(0.25, "-", "advective limit: dt <= cfl * h / max|v| over the liquid particles with a neighbour", gt=0.0, le=1.0)
+    ballistic_number: float = _f(0.5, "-", "limit for isolated liquid particles (no neighbour within the list radius, in free flight): dt <= ballistic_number * h / max|v| over them", gt=0.0, le=1.0)
     force_number: float = _f(0.25, "-", "body-force limit: dt <= force_number * sqrt(h / max|a|)", gt=0.0, le=1.0)
     viscous_number: float = _f(0.125, "-", "viscous limit: dt <= viscous_number * h^2 * rho / mu", gt=0.0, le=0.5)
     capillary_number: float = _f(0.5, "-", "capillary limit: dt <= capillary_number * sqrt(rho h^3 / (2 pi gamma))", gt=0.0, le=1.0)

@@ -1,11 +1,21 @@
 """Adaptive time step: the smallest of the advective (CFL), body-force, viscous, capillary and
 thermal limits and dt_max.  Every limit is reported so the diagnostics show which one binds.
 
-    dt_cfl       = C_cfl h / max|v|                                  (Courant)
+    dt_cfl       = C_cfl h / max|v|  over particles with neighbours   (Courant)
+    dt_ballistic = C_b h / max|v|    over isolated particles         (free flight, below)
     dt_force     = C_f sqrt(h / max|a|)                              (Monaghan 1992)
     dt_viscous   = C_v h^2 min(rho / mu)                             (Morris et al. 1997, eq. 23)
     dt_capillary = C_s sqrt(rho h^3 / (2 pi gamma))                  (Brackbill et al. 1992)
     dt_thermal   = C_t h^2 min(rho C / K)                            (explicit diffusion)
+
+The Courant limit resolves interactions: a particle must not cross a sizeable part of a neighbour's
+support in one step.  A particle with no neighbour within the list radius (2h + skin) is in free
+flight -- spray, or liquid that fell off an edge -- and its step is exact but for gravity's O(dt^2);
+it only has to stay resolved when it arrives: moving at most C_b h = h/2 per step, it comes no
+closer than ~1.25 h to anything that was beyond 2h (that one moving C_cfl h), where W is < 6 % of
+its peak, and from the next step it is an interacting particle under the Courant limit.  Measured
+on film-solidification: liquid that pours over the slope's top edge beside the tank falls freely
+at up to 1.6 m/s and held the whole run at dt ~1e-4 s while the film itself moved at < 0.3 m/s.
 """
 
 from __future__ import annotations
@@ -14,7 +24,7 @@ import math
 
 import numpy as np
 
-LIMITS = ("cfl", "force", "viscous", "capillary", "thermal", "max")
+LIMITS = ("cfl", "ballistic", "force", "viscous", "capillary", "thermal", "max")
 
 
 def max_speed(v: np.ndarray) -> float:
@@ -23,14 +33,16 @@ def max_speed(v: np.ndarray) -> float:
 
 
 def limits(cfg, h: float, vmax: float, mu: np.ndarray, rho: np.ndarray, accel: float,
-           gamma: float = 0.0, diffusivity: float = 0.0) -> dict[str, float]:
+           gamma: float = 0.0, diffusivity: float = 0.0, vmax_free: float = 0.0) -> dict[str, float]:
     """All the time-step limits [s] for the liquid particles (inf where a limit does not apply);
-    ``vmax`` = their largest speed (:func:`max_speed`)."""
+    ``vmax`` = the largest speed of those with a neighbour, ``vmax_free`` of the isolated ones
+    (:func:`max_speed`)."""
     t = cfg.time
     nu = float(np.max(mu / rho)) if mu.shape[0] else 0.0
     rho_min = float(rho.min()) if rho.shape[0] else 1.0
     out = {
         "cfl": t.cfl * h / vmax if vmax > 0 else math.inf,
+        "ballistic": t.ballistic_number * h / vmax_free if vmax_free > 0 else math.inf,
         "force": t.force_number * math.sqrt(h / accel) if accel > 0 else math.inf,
         "viscous": t.viscous_number * h * h / nu if nu > 0 else math.inf,
         "capillary": t.capillary_number * math.sqrt(rho_min * h ** 3 / (2 * math.pi * gamma)) if gamma > 0 else math.inf,

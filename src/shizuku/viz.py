@@ -281,7 +281,7 @@ def plot(run_dir: Path, out_dir: Path | None = None) -> list[str]:
 
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.semilogy(t[1:], d["dt"][1:], "k.-", label="dt taken")
-    for k in ("cfl", "force", "viscous", "capillary", "thermal"):
+    for k in ("cfl", "ballistic", "force", "viscous", "capillary", "thermal"):
         v = np.asarray(d.get(f"dt_{k}", [math.inf] * len(t))[1:], float)
         if np.isfinite(v).any():
             ax.semilogy(t[1:], v, "--", label=k)

@@ -109,3 +109,31 @@ def test_non_finite_liquid_value_stops(field):
     getattr(sim.state, field)[a] = np.nan
     with pytest.raises(SimulationError, match=f"non-finite {field}"):
         sim.check()
+
+
+@pytest.mark.parametrize("isolated", [True, False])
+def test_isolated_particles_have_the_ballistic_limit(tmp_path, isolated):
+    """A particle with no neighbour (free flight) is held to time.ballistic_number h / |v|, not to
+    the Courant limit, which applies to particles that interact (timestep.py); the largest speed
+    returned for the neighbour-list skin is still that of every particle."""
+    import importlib
+    run = importlib.import_module("shizuku.run")
+    cfg = load_case(_write(tmp_path, "stop"))
+    sim = run.Simulation(cfg, None)
+    sim.initialise()
+    s = sim.state
+    fast = np.flatnonzero(np.linalg.norm(s.v, axis=1) > 0)
+    assert fast.size == 8
+    if isolated:                 # one of the 2x2x2 block alone near the domain's far corner, the rest at rest
+        s.x[fast[0]] = [0.0135, 0.0055, 0.0055]
+        s.v[fast[1:]] = 0.0
+        sim.rebuild()
+    dt, vmax = sim.choose_dt()
+    h = cfg.h
+    assert vmax == pytest.approx(1.0)
+    if isolated:
+        assert sim.lims["ballistic"] == pytest.approx(cfg.time.ballistic_number * h / 1.0)
+        assert sim.lims["cfl"] == np.inf
+    else:
+        assert sim.lims["cfl"] == pytest.approx(cfg.time.cfl * h / 1.0)
+        assert sim.lims["ballistic"] == np.inf
