@@ -136,7 +136,6 @@ class Simulation:
         self.lims: dict[str, float] = {k: math.inf for k in timestep.LIMITS}
         self.lim_name = "max"
         self._stop_signal = None
-        self.guard_count = 0
         self.tension = None
         self.heat = None
         self.initial: dict = {}
@@ -336,7 +335,7 @@ class Simulation:
         moved = geometry.push_out_of_walls(self.walls, x, self.t)
         if moved:
             s.x[liq] = x
-            self.guard_count += moved
+            self.stats["wall_guard_corrections"] = self.stats.get("wall_guard_corrections", 0) + moved   # (checkpointed)
 
     def _fail(self, what: str, which: np.ndarray) -> None:
         a = int(which[0])
@@ -512,7 +511,7 @@ class Simulation:
             "iterations_mean": st["sweeps_total"] / st["steps_total"] if st["steps_total"] else 0.0,
             "density_error_max": st["density_error_max"], "nonconverged_steps": st["nonconverged_total"],
             "mass_change": (mass - self.mass0) / self.mass0, "wall_time_s": st["wall_time"],
-            "wall_guard_corrections": self.guard_count, "particles_removed": int(st.get("removed", 0)),
+            "wall_guard_corrections": int(st.get("wall_guard_corrections", 0)), "particles_removed": int(st.get("removed", 0)),
             "particle_steps_per_s": (st["steps_total"] * int((s.phase != WALL).sum()) / st["wall_time"])
             if st["wall_time"] > 0 else 0.0,
         }
