@@ -277,13 +277,13 @@ class Simulation:
         s = self.state
         liq = s.phase == LIQUID
         accel = float(np.linalg.norm(self.par.gravity))
-        vmax = timestep.max_speed(s.v[liq])
         # isolated: no entry in the neighbour list of the last build (free flight, timestep.py)
         free = liq & (np.diff(self.nl.start) == 0) if self.nl is not None else np.zeros_like(liq)
+        v_int, v_free = timestep.max_speed(s.v[liq & ~free]), timestep.max_speed(s.v[free])
+        vmax = max(v_int, v_free)     # of every liquid particle: the neighbour-list skin needs it
         alpha = heat_mod.max_diffusivity(s, self.par.rho0) if self.heat is not None else 0.0
-        self.lims = timestep.limits(self.cfg, self.par.h, timestep.max_speed(s.v[liq & ~free]), s.mu[liq], s.rho[liq],
-                                    accel, gamma=self.cfg.surface_tension.coefficient, diffusivity=alpha,
-                                    vmax_free=timestep.max_speed(s.v[free]))
+        self.lims = timestep.limits(self.cfg, self.par.h, v_int, s.mu[liq], s.rho[liq], accel,
+                                    gamma=self.cfg.surface_tension.coefficient, diffusivity=alpha, vmax_free=v_free)
         dt, self.lim_name = timestep.choose(self.lims)
         if dt < self.cfg.time.dt_min:
             raise SimulationError(f"the time step collapsed to {dt:.3g} s (limit '{self.lim_name}', floor "
@@ -424,7 +424,7 @@ class Simulation:
             "n_liquid": int(liq.sum()), "n_solid": int((s.phase == SOLID).sum()), "n_wall": int((s.phase == WALL).sum()),
             "step": self.step, "iterations_mean": iv["sweeps"] / iv["steps"] if iv["steps"] else 0.0,
             "iterations_max": iv["sweeps_max"], "nonconverged_steps": iv["nonconv"], "dt_limit": self.lim_name,
-            **{f"dt_{k}": float(self.lims[k]) for k in ("cfl", "ballistic", "force", "viscous", "capillary", "thermal")},
+            **{f"dt_{k}": float(self.lims[k]) for k in timestep.REPORTED},
             "velocity_max": timestep.max_speed(v),
             "pressure_max": float(s.p[liq].max()) if liq.any() else 0.0,
             "mass": float(s.m[s.phase != WALL].sum()), "wall_time": self.stats["wall_time"],

@@ -25,6 +25,7 @@ import math
 import numpy as np
 
 LIMITS = ("cfl", "ballistic", "force", "viscous", "capillary", "thermal", "max")
+REPORTED = LIMITS[:-1]   # each a diagnostics column dt_<name> (dt_max is a setting, not reported)
 
 
 def max_speed(v: np.ndarray) -> float:

@@ -16,6 +16,7 @@ import numpy as np
 from .errors import CaseError
 from .io.diagnostics import read_csv
 from .io.vtk import read_pvd
+from .timestep import REPORTED
 
 UNITS = {"Pressure": "Pa", "Density": "kg/m^3", "Temperature": "degC", "Velocity": "m/s", "Tag": "-",
          "Phase": "-", "Id": "-", "Surface": "-"}
@@ -281,7 +282,7 @@ def plot(run_dir: Path, out_dir: Path | None = None) -> list[str]:
 
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.semilogy(t[1:], d["dt"][1:], "k.-", label="dt taken")
-    for k in ("cfl", "ballistic", "force", "viscous", "capillary", "thermal"):
+    for k in REPORTED:
         v = np.asarray(d.get(f"dt_{k}", [math.inf] * len(t))[1:], float)
         if np.isfinite(v).any():
             ax.semilogy(t[1:], v, "--", label=k)

@@ -6,13 +6,13 @@ import csv
 import io
 from pathlib import Path
 
+from ..timestep import REPORTED
 from .atomic import write_text
 
 SPEC_COLUMNS = ["time", "dt", "iterations", "density_error_max", "kinetic_energy",
                 "momentum_x", "momentum_y", "momentum_z", "n_liquid", "n_solid"]
-EXTRA_COLUMNS = ["step", "iterations_mean", "iterations_max", "nonconverged_steps", "dt_limit",
-                 "dt_cfl", "dt_ballistic", "dt_force", "dt_viscous", "dt_capillary", "dt_thermal", "velocity_max",
-                 "pressure_max", "mass", "n_wall", "wall_time"]
+EXTRA_COLUMNS = (["step", "iterations_mean", "iterations_max", "nonconverged_steps", "dt_limit"]
+                 + [f"dt_{k}" for k in REPORTED] + ["velocity_max", "pressure_max", "mass", "n_wall", "wall_time"])
 
 
 class Diagnostics:
