@@ -80,11 +80,11 @@ def main() -> None:
         numba.set_num_threads(th)
         t_ceil = timed(lambda: ceiling_density(s.x, s.m, nl.start, nl.nbr, liq, par.h, par.sigma, par.box, out),
                        args.repeats)
-        t_dens = timed(lambda: pc.density_and_increment(s.x, s.m, s.phase, nl.start, nl.nbr, ws.liquid, par.h, par.sigma,
+        t_dens = timed(lambda: pc.density_and_increment(s.x, s.m, ws.liquid_w, nl.start, nl.nbr, ws.liquid, par.h, par.sigma,
                                                         par.sigma_g, par.box, par.rho0, p, 1e-6, 0.5, True,
                                                         par.d_uniform, ws.p_floor, s.rho, ws.dp, ws.err, ws.diag, False),
                        args.repeats)
-        t_fresh = timed(lambda: pc.density_and_increment(s.x, s.m, s.phase, nl.start, nl.nbr, ws.liquid, par.h,
+        t_fresh = timed(lambda: pc.density_and_increment(s.x, s.m, ws.liquid_w, nl.start, nl.nbr, ws.liquid, par.h,
                                                          par.sigma, par.sigma_g, par.box, par.rho0, p, 1e-6, 0.5,
                                                          True, par.d_uniform, ws.p_floor, s.rho, ws.dp, ws.err,
                                                          ws.diag, True), args.repeats)

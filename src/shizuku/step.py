@@ -70,6 +70,7 @@ class Workspace:
         self.diag = np.zeros(n)                   # the Jacobi diagonal D of the step (pressure_correction)
         self.coef = np.zeros(n)                   # dp / rho^2 per particle (pressure_correction.shift)
         self.err = np.zeros(n)
+        self.liquid_w = np.zeros(n)               # 1.0 liquid, 0.0 wall or solid (walls.liquid_weight), each step
         self.lam = np.ones(n)                     # smallest eigenvalue of the renormalisation matrix
         self.normal = np.zeros((n, 3))            # outward unit normal (surface particles)
         self.surface = np.zeros(n, np.int8)       # 1 = free-surface particle
@@ -105,6 +106,7 @@ def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=N
     # the liquid particles and the walls next to them: the pair loops run over these index lists
     ws.liquid = np.flatnonzero(s.phase == LIQUID)
     ws.near_walls = walls.near_walls(s.phase, start)
+    walls.liquid_weight(s.phase, ws.liquid_w)
     # 0. free-surface particles, normals and the band below them (needed by surface tension and
     #    shifting only; ws.band is computed BAND_HOPS supports deep, as shifting reads it)
     if tension is not None or par.shifting != "none":
@@ -114,20 +116,21 @@ def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=N
     # 1. external forces (and, incremental scheme, the previous step's pressure gradient), then the
     #    inertial move
     if par.warm_start:
-        pressure_correction.pressure_predictor(s.x, s.v, s.m, s.phase, start, nbr, ws.liquid, ws.near_walls, par.h,
-                                               par.sigma, par.sigma_g,
-                                               par.box, par.rho0, par.gravity, s.rho, s.p, dt, ws.vec, ws.dp, ws.err, ws.coef)
+        pressure_correction.pressure_predictor(s.x, s.v, s.m, s.phase, ws.liquid_w, start, nbr, ws.liquid, ws.near_walls,
+                                               par.h, par.sigma, par.sigma_g, par.box, par.rho0, par.gravity, s.rho, s.p,
+                                               dt, ws.vec, ws.dp, ws.err, ws.coef)
     if tension is not None:
         tension.accelerate(s, nl, ws, par, dt)   # also sets ws.p_floor
     body_forces.inertial_move(s.x, s.v, s.phase, par.gravity, dt)
     # 2. viscous term, at the moved positions r*
-    viscosity.wall_ghost_velocity(s.x, s.v, s.phase, start, nbr, ws.near_walls, par.h, par.sigma, par.box, ws.vg)
-    viscosity.apply_viscosity(s.x, s.v, s.m, s.rho, s.mu, s.phase, start, nbr, ws.liquid, par.h, par.sigma_v, par.box, dt,
+    viscosity.wall_ghost_velocity(s.x, s.v, ws.liquid_w, start, nbr, ws.liquid, ws.near_walls, par.h, par.sigma, par.box,
+                                  ws.vg)
+    viscosity.apply_viscosity(s.x, s.v, s.m, s.rho, s.mu, start, nbr, ws.liquid, par.h, par.sigma_v, par.box, dt,
                               ws.vec, ws.vg, par.mcg, par.xi)
     # 3. position correction until the density is uniform; P accumulates in s.p
     ws.x_pred[:] = s.x
     sweeps, err, ok, omega = pressure_correction.correct_positions(
-        par.method, x=s.x, m=s.m, phase=s.phase, start=start, nbr=nbr, idx=ws.liquid, widx=ws.near_walls, h=par.h,
+        par.method, x=s.x, m=s.m, phase=s.phase, liquid_w=ws.liquid_w, start=start, nbr=nbr, idx=ws.liquid, widx=ws.near_walls, h=par.h,
         sigma=par.sigma, sigma_g=par.sigma_g, box=par.box, rho0=par.rho0, g=par.gravity, rho=s.rho, p=s.p, dt=dt,
         omega=min(par.omega, ws.omega), d_uniform=par.d_uniform,
         tol=par.tol, max_iter=par.max_iter, warm_start=par.warm_start, dp=ws.dp, err=ws.err, work=ws.vec, p_floor=ws.p_floor,

@@ -15,9 +15,11 @@ def accel(sim, v, form, morris_part=0.0):
     """a_visc of every particle for the velocity field v (dt = 1, on copies)."""
     s, par, nl = sim.state, sim.par, sim.nl
     x, vv = s.x.copy(), v.copy()
-    viscosity.apply_viscosity(x, vv, s.m, s.rho, s.mu, s.phase, nl.start, nl.nbr, np.flatnonzero(s.phase == LIQUID),
-                              par.h, par.sigma_v, par.box, 1.0,
-                              np.zeros_like(v), np.zeros_like(v), viscosity.mcg_weight(form, morris_part), par.xi)
+    liq = np.flatnonzero(s.phase == LIQUID)
+    vg = np.zeros_like(v)
+    vg[liq] = v[liq]     # the neighbours' velocities, as wall_ghost_velocity leaves them (no walls here)
+    viscosity.apply_viscosity(x, vv, s.m, s.rho, s.mu, nl.start, nl.nbr, liq, par.h, par.sigma_v, par.box, 1.0,
+                              np.zeros_like(v), vg, viscosity.mcg_weight(form, morris_part), par.xi)
     return vv - v
 
 

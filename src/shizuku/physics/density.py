@@ -22,6 +22,20 @@ def neighbour_density(rho, phase, b, rho0):
     return rho[b] if phase[b] == LIQUID else rho0
 
 
+@njit(parallel=True, fastmath=True, cache=True)
+def neighbour_volumes(m, rho, phase, rho0):
+    """V_b = m_b / rho_b of every particle, with the density it counts with as a neighbour
+    (:func:`neighbour_density`).  Formed once before a pair loop that weights its neighbours by
+    their volume, so that the loop reads one float per neighbour instead of testing its int8
+    phase and dividing, which kept LLVM from vectorising the loop (measured 2026-12-16: see
+    walls.liquid_weight)."""
+    n = m.shape[0]
+    out = np.empty(n)
+    for b in prange(n):
+        out[b] = m[b] / neighbour_density(rho, phase, b, rho0)
+    return out
+
+
 @njit(inline="always", fastmath=True, cache=True)
 def density_at(x, m, start, nbr, h, sigma, box, a, r2max):
     """rho_a = m_a W(0) + sum_b m_b W_ab over a's neighbour list (eq. 1)."""

@@ -73,10 +73,12 @@ def pressure_coefficient(dp, rho):
 
 
 @njit(inline="always", fastmath=True, cache=True)
-def density_row(x, m, phase, start, nbr, h, sigma, sigma_g, box, a, r2max, inv_rho0_2):
+def density_row(x, m, liquid_w, start, nbr, h, sigma, sigma_g, box, a, r2max, inv_rho0_2):
     """Summation density rho_a (eq. 1) and the diagonal D_a of the linearised density response
     (module docstring) of liquid particle a, in one neighbour loop.  For D_a, wall neighbours are
-    taken to carry dp_a (their extrapolated increment is dominated by the nearest liquid)."""
+    taken to carry dp_a (their extrapolated increment is dominated by the nearest liquid).
+    ``liquid_w`` (walls.liquid_weight) splits m_b into its liquid and wall shares without a
+    branch on the neighbour's phase."""
     rho_a = m[a] * w(0.0, h, sigma)
     gx = 0.0   # sum_b m_b grad W_ab, all neighbours
     gy = 0.0
@@ -93,20 +95,17 @@ def density_row(x, m, phase, start, nbr, h, sigma, sigma_g, box, a, r2max, inv_r
             continue
         r = np.sqrt(r2)
         mb = m[b]
+        ml = mb * liquid_w[b]    # m_b if b is liquid, else 0
+        mw = mb - ml             # m_b if b is a wall or solid particle, else 0
         rho_a += mb * w(r, h, sigma)
         f = dw_over_r(r, h, sigma_g)
-        ex = mb * f * dx
-        ey = mb * f * dy
-        ez = mb * f * dz
-        gx += ex
-        gy += ey
-        gz += ez
-        if phase[b] == LIQUID:
-            g2 += f * f * r2 * mb
-        else:
-            wx += ex
-            wy += ey
-            wz += ez
+        gx += mb * f * dx
+        gy += mb * f * dy
+        gz += mb * f * dz
+        g2 += f * f * r2 * ml
+        wx += mw * f * dx
+        wy += mw * f * dy
+        wz += mw * f * dz
     inv2 = 1.0 / (rho_a * rho_a)
     d = (gx * (gx * inv2 + wx * inv_rho0_2) + gy * (gy * inv2 + wy * inv_rho0_2)
          + gz * (gz * inv2 + wz * inv_rho0_2) + m[a] * inv2 * g2)
@@ -114,7 +113,7 @@ def density_row(x, m, phase, start, nbr, h, sigma, sigma_g, box, a, r2max, inv_r
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def density_and_increment(x, m, phase, start, nbr, idx, h, sigma, sigma_g, box, rho0, p, dt2, omega,
+def density_and_increment(x, m, liquid_w, start, nbr, idx, h, sigma, sigma_g, box, rho0, p, dt2, omega,
                           particle_diagonal, d_uniform, p_floor, rho, dp, err, diag, fresh):
     """Fused pass: summation density (eq. 1), convergence measure and Jacobi pressure increment
     of the liquid particles ``idx``.
@@ -135,7 +134,7 @@ def density_and_increment(x, m, phase, start, nbr, idx, h, sigma, sigma_g, box, 
             rho_a = density_at(x, m, start, nbr, h, sigma, box, a, r2max)
             d = d_uniform
         elif fresh:
-            rho_a, d = density_row(x, m, phase, start, nbr, h, sigma, sigma_g, box, a, r2max, inv_rho0_2)
+            rho_a, d = density_row(x, m, liquid_w, start, nbr, h, sigma, sigma_g, box, a, r2max, inv_rho0_2)
             diag[a] = d
         else:
             rho_a = density_at(x, m, start, nbr, h, sigma, box, a, r2max)
@@ -205,13 +204,13 @@ def shift(x, m, phase, start, nbr, idx, widx, h, sigma_g, box, rho0, rho, dt2, d
 
 
 @njit(cache=True)
-def wall_increment(x, phase, start, nbr, widx, h, sigma, box, rho0, g, with_gravity, dp, p):
+def wall_increment(x, liquid_w, start, nbr, widx, h, sigma, box, rho0, g, with_gravity, dp, p):
     """Extrapolated wall pressure increment (Adami et al. 2012, eq. 27) for the wall particles
     ``widx`` (those with liquid nearby); the body-force term enters once, with the whole
-    pressure.  P_w += dp_w."""
+    pressure.  P_w += dp_w.  ``liquid_w``: walls.liquid_weight."""
     body = rho0 * g if with_gravity else np.zeros(3)
     d2 = dp.reshape((dp.shape[0], 1))
-    extrapolate_from_liquid(x, phase, start, nbr, widx, h, sigma, box, d2, body, d2)
+    extrapolate_from_liquid(x, liquid_w, start, nbr, widx, h, sigma, box, d2, body, d2)
     for i in range(widx.shape[0]):
         p[widx[i]] += dp[widx[i]]
 
@@ -262,7 +261,7 @@ def _max_over(err, idx):
 
 
 @njit(cache=True)
-def correction_loop(x, m, phase, start, nbr, idx, widx, h, sigma, sigma_g, box, rho0, g, rho, p, dt, omega,
+def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigma_g, box, rho0, g, rho, p, dt, omega,
                     particle_diagonal, d_uniform, tol, max_iter, warm_start, dp, err, work, p_floor, coef, diag,
                     diag_move=DIAG_MOVE):
     """The whole iteration, compiled (no Python inside the loop).
@@ -272,7 +271,8 @@ def correction_loop(x, m, phase, start, nbr, idx, widx, h, sigma, sigma_g, box, 
     starts from zero.  ``omega`` is the relaxation to start from; it is lowered (by OMEGA_BACKOFF)
     whenever the max error has not improved for OMEGA_PATIENCE sweeps.  Returns (sweeps, max
     density error, converged, the relaxation reached).  On return ``rho`` is the summation
-    density at the corrected positions and ``p`` the pressure P."""
+    density at the corrected positions and ``p`` the pressure P.  ``liquid_w``: walls.liquid_weight
+    of ``phase``."""
     dt2 = dt * dt
     sweeps = 0
     if not warm_start:
@@ -288,7 +288,7 @@ def correction_loop(x, m, phase, start, nbr, idx, widx, h, sigma, sigma_g, box, 
         fresh = sweeps == 0 or moved > diag_move * h
         if fresh:
             moved = 0.0
-        density_and_increment(x, m, phase, start, nbr, idx, h, sigma, sigma_g, box, rho0, p, dt2, w,
+        density_and_increment(x, m, liquid_w, start, nbr, idx, h, sigma, sigma_g, box, rho0, p, dt2, w,
                               particle_diagonal, d_uniform, p_floor, rho, dp, err, diag, fresh)
         emax = _max_over(err, idx)
         if emax <= tol or sweeps >= max_iter:
@@ -306,7 +306,7 @@ def correction_loop(x, m, phase, start, nbr, idx, widx, h, sigma, sigma_g, box, 
             scale_increments(dp, w_new / w)
             w = w_new
             stalled = 0
-        wall_increment(x, phase, start, nbr, widx, h, sigma, box, rho0, g, (not warm_start) and sweeps == 0, dp, p)
+        wall_increment(x, liquid_w, start, nbr, widx, h, sigma, box, rho0, g, (not warm_start) and sweeps == 0, dp, p)
         shift(x, m, phase, start, nbr, idx, widx, h, sigma_g, box, rho0, rho, dt2, dp, p, coef, work)
         apply_shift(x, idx, work)
         moved += _max_norm(work, idx)
@@ -314,16 +314,17 @@ def correction_loop(x, m, phase, start, nbr, idx, widx, h, sigma, sigma_g, box, 
     return sweeps, emax, emax <= tol, w
 
 
-def pressure_predictor(x, v, m, phase, start, nbr, idx, widx, h, sigma, sigma_g, box, rho0, g, rho, p, dt, work, dp,
-                       pw, coef):
+def pressure_predictor(x, v, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigma_g, box, rho0, g, rho, p, dt,
+                       work, dp, pw, coef):
     """v += -dt sum_b m_b (P_a/rho_a^2 + P_b/rho_b^2) grad_a W_ab  with the previous step's P
     (walls extrapolated, eq. 27 of Adami et al. 2012, clamped at >= 0), at the start positions,
-    for the liquid particles ``idx``; ``widx``: the wall particles with liquid nearby."""
+    for the liquid particles ``idx``; ``widx``: the wall particles with liquid nearby;
+    ``liquid_w``: walls.liquid_weight of ``phase``."""
     n = x.shape[0]
     for a in range(n):
         dp[a] = p[a] if phase[a] == LIQUID else 0.0
         pw[a] = 0.0
-    wall_increment(x, phase, start, nbr, widx, h, sigma, box, rho0, g, True, dp, pw)
+    wall_increment(x, liquid_w, start, nbr, widx, h, sigma, box, rho0, g, True, dp, pw)
     for a in range(n):
         if phase[a] != LIQUID:
             if dp[a] < 0.0:

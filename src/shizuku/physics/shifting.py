@@ -42,7 +42,7 @@ from numba import njit, prange
 
 from ..kernels import dw_over_r, pair_vector, w
 from ..state import LIQUID
-from .density import neighbour_density
+from .density import neighbour_volumes
 from .pressure_correction import apply_shift
 
 R_ANTICLUMP = 0.2
@@ -70,6 +70,7 @@ def shift_vectors(x, m, rho, phase, start, nbr, idx, h, sigma, sigma_g, box, rho
         out[a, 0] = 0.0
         out[a, 1] = 0.0
         out[a, 2] = 0.0
+    vol = neighbour_volumes(m, rho, phase, rho0)
     for i in prange(idx.shape[0]):   # the liquid particles ``idx``
         a = idx[i]
         d = coeff * h * h
@@ -83,8 +84,7 @@ def shift_vectors(x, m, rho, phase, start, nbr, idx, h, sigma, sigma_g, box, rho
             r2 = dx * dx + dy * dy + dz * dz
             if r2 >= r2max:
                 continue
-            vb = m[b] / neighbour_density(rho, phase, b, rho0)
-            g = concentration_gradient_pair(vb, math.sqrt(r2), h, sigma, sigma_g, w_dx)
+            g = concentration_gradient_pair(vol[b], math.sqrt(r2), h, sigma, sigma_g, w_dx)
             gx += g * dx
             gy += g * dy
             gz += g * dz

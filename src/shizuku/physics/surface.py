@@ -34,7 +34,7 @@ from numba import njit, prange
 
 from ..kernels import dw_over_r, pair_vector
 from ..state import LIQUID
-from .density import neighbour_density
+from .density import neighbour_volumes
 
 LAMBDA_SURFACE = 0.2
 LAMBDA_INTERIOR = 0.75
@@ -92,6 +92,7 @@ def renormalisation(x, m, rho, phase, start, nbr, idx, h, sigma_g, box, rho0, la
             normal[a, 0] = 0.0
             normal[a, 1] = 0.0
             normal[a, 2] = 0.0
+    vol = neighbour_volumes(m, rho, phase, rho0)
     for i in prange(idx.shape[0]):
         a = idx[i]
         b00 = 0.0
@@ -109,8 +110,7 @@ def renormalisation(x, m, rho, phase, start, nbr, idx, h, sigma_g, box, rho0, la
             r2 = dx * dx + dy * dy + dz * dz
             if r2 >= r2max:
                 continue
-            vb = m[b] / neighbour_density(rho, phase, b, rho0)
-            f = vb * dw_over_r(math.sqrt(r2), h, sigma_g)   # V_b grad_a W_ab = f (x_a - x_b)
+            f = vol[b] * dw_over_r(math.sqrt(r2), h, sigma_g)   # V_b grad_a W_ab = f (x_a - x_b)
             # (x_b - x_a) (x) grad_a W_ab = -f r r^T
             b00 -= f * dx * dx
             b01 -= f * dx * dy

@@ -41,7 +41,7 @@ from numba import njit, prange
 from ..kernels import dw_over_r, lattice_moments, pair_vector, sigma3d, w
 from ..neighbors import build_lists, list_component_roots, sort_order
 from ..state import LIQUID
-from .density import neighbour_density
+from .density import neighbour_volumes
 from . import curvature, wetting
 
 
@@ -119,6 +119,7 @@ def csf_acceleration(x, m, rho, phase, start, nbr, idx, h, sigma, sigma_g, box, 
         acc[a, 1] = 0.0
         acc[a, 2] = 0.0
         kappa_band[a] = 0.0
+    vol = neighbour_volumes(m, rho, phase, rho0)
     for i in prange(idx.shape[0]):   # the liquid particles ``idx``
         a = idx[i]
         wsum = 0.0
@@ -137,8 +138,7 @@ def csf_acceleration(x, m, rho, phase, start, nbr, idx, h, sigma, sigma_g, box, 
             if r2 >= r2max:
                 continue
             r = math.sqrt(r2)
-            vb = m[b] / neighbour_density(rho, phase, b, rho0)
-            f = vb * dw_over_r(r, h, sigma_g)
+            f = vol[b] * dw_over_r(r, h, sigma_g)
             # grad_a W_ab = f (x_a - x_b) points from a towards b: into the liquid
             gx -= f * dx
             gy -= f * dy

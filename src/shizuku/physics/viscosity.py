@@ -30,7 +30,6 @@ import numpy as np
 from numba import njit, prange
 
 from ..kernels import dw_over_r, pair_vector
-from ..state import LIQUID
 from .walls import extrapolate_from_liquid
 
 OPERATORS = ("morris", "monaghan")
@@ -57,24 +56,30 @@ def mcg_pair(m_b, mu_a, mu_b, rho_a, rho_b, r2, f, h, xi):
 
 
 @njit(cache=True)
-def wall_ghost_velocity(x, v, phase, start, nbr, widx, h, sigma, box, vg):
+def wall_ghost_velocity(x, v, liquid_w, start, nbr, idx, widx, h, sigma, box, vg):
     """vg_w = -sum_f v_f W_wf / sum_f W_wf for the wall particles ``widx`` (those with liquid
-    nearby; Adami et al. 2012, eq. 23)."""
-    extrapolate_from_liquid(x, phase, start, nbr, widx, h, sigma, box, v, np.zeros(3), vg)
+    nearby; Adami et al. 2012, eq. 23), and vg_f = v_f for the liquid particles ``idx``, so that
+    the viscous pair loop reads its neighbour's velocity from ``vg`` whatever its phase.
+    ``liquid_w``: walls.liquid_weight."""
+    extrapolate_from_liquid(x, liquid_w, start, nbr, widx, h, sigma, box, v, np.zeros(3), vg)
     for i in range(widx.shape[0]):
         for k in range(3):
             vg[widx[i], k] = -vg[widx[i], k]
+    for i in range(idx.shape[0]):
+        for k in range(3):
+            vg[idx[i], k] = v[idx[i], k]
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def apply_viscosity(x, v, m, rho, mu, phase, start, nbr, idx, h, sigma, box, dt, acc, vg, mcg=0.0, xi=5.0):
+def apply_viscosity(x, v, m, rho, mu, start, nbr, idx, h, sigma, box, dt, acc, vg, mcg=0.0, xi=5.0):
     """v += dt a_visc and r += dt^2 a_visc (the move then equals r + dt v) for liquid particles;
     a_visc = mcg * (Monaghan-Cleary-Gingold form, coefficient ``xi``) + (1 - mcg) * (Morris form),
     both the same mu lap v in the bulk (``mcg`` from :func:`mcg_weight`).
 
     Accelerations are computed from the velocities before any update (Jacobi) into the work
     array ``acc`` (N, 3), then applied.  ``vg`` holds the walls' ghost velocities
-    (:func:`wall_ghost_velocity`); liquid rows of it are ignored.  ``idx``: the liquid particles
+    (:func:`wall_ghost_velocity`), its liquid rows their velocities: the pair loop reads the
+    neighbour's from it without testing its phase.  ``idx``: the liquid particles
     (the loops run over this list so that the threads share the work)."""
     r2max = 4.0 * h * h
     for i in prange(idx.shape[0]):
@@ -88,14 +93,9 @@ def apply_viscosity(x, v, m, rho, mu, phase, start, nbr, idx, h, sigma, box, dt,
             r2 = dx * dx + dy * dy + dz * dz
             if r2 >= r2max:
                 continue
-            if phase[b] == LIQUID:
-                ux = v[a, 0] - v[b, 0]
-                uy = v[a, 1] - v[b, 1]
-                uz = v[a, 2] - v[b, 2]
-            else:
-                ux = v[a, 0] - vg[b, 0]
-                uy = v[a, 1] - vg[b, 1]
-                uz = v[a, 2] - vg[b, 2]
+            ux = v[a, 0] - vg[b, 0]
+            uy = v[a, 1] - vg[b, 1]
+            uz = v[a, 2] - vg[b, 2]
             f = dw_over_r(np.sqrt(r2), h, sigma)
             if mcg > 0.0:
                 c = mcg * mcg_pair(m[b], mu[a], mu[b], rho[a], rho[b], r2, f, h, xi) * (ux * dx + uy * dy + uz * dz)
