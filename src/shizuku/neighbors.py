@@ -395,17 +395,19 @@ def _component_roots(x, radius):
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def _close_entries(x, start, nbr, sel, r2, box, close):
-    """close[k] = 1 for the list entries k = (a, b) with b > a, both ``sel``, |r_ab|^2 < r2."""
-    for a in prange(start.shape[0] - 1):
+def _close_entries(x, start, nbr, idx, sel, r2, box, close):
+    """close[k] = 1 for the list entries k = (a, b) of the rows a in ``idx`` (all ``sel``) with
+    b > a, b ``sel`` and |r_ab|^2 < r2, else 0; the entries of other rows are not written."""
+    for i in prange(idx.shape[0]):
+        a = idx[i]
         for k in range(start[a], start[a + 1]):
-            close[k] = 0
             b = nbr[k]
-            if not sel[a] or b <= a or not sel[b]:
-                continue
-            dx, dy, dz = pair_vector(x, x, a, b, box)
-            if dx * dx + dy * dy + dz * dz < r2:
-                close[k] = 1
+            c = 0
+            if b > a and sel[b]:
+                dx, dy, dz = pair_vector(x, x, a, b, box)
+                if dx * dx + dy * dy + dz * dz < r2:
+                    c = 1
+            close[k] = c
 
 
 @njit(cache=True)
@@ -413,20 +415,23 @@ def list_component_roots(x, start, nbr, sel, radius, box):
     """Root index of each particle's cluster, particles with ``sel`` being joined when closer
     than ``radius`` (<= the list radius), from the neighbour lists (minimum image); particles
     without ``sel`` are their own root.  The distance tests run in parallel, the union-find after
-    them serially (a's root is kept while its list is walked: one find per pair)."""
+    them serially (a's root is kept while its list is walked: one find per pair).  Only the rows
+    of ``sel`` are walked: in the film they are 16,000 of 600,000."""
     n = x.shape[0]
+    idx = np.flatnonzero(sel)
     parent = np.arange(n)
     close = np.empty(nbr.shape[0], np.uint8)
-    _close_entries(x, start, nbr, sel, radius * radius, box, close)
-    for a in range(n):
-        if not sel[a]:
-            continue
+    _close_entries(x, start, nbr, idx, sel, radius * radius, box, close)
+    for i in range(idx.shape[0]):
+        a = idx[i]
         ra = _find(parent, a)
         for k in range(start[a], start[a + 1]):
             if close[k] == 0:
                 continue
             ra = _link(parent, ra, _find(parent, nbr[k]))
-    return _flatten(parent)
+    for i in range(idx.shape[0]):   # the others are their own roots
+        parent[idx[i]] = _find(parent, idx[i])
+    return parent
 
 
 def connected_components(x: np.ndarray, radius: float) -> np.ndarray:

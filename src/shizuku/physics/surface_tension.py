@@ -177,9 +177,9 @@ def add_acceleration(v, phase, acc, dt):
 
 
 @njit(cache=True)
-def remove_net_force(acc, m, phase, start, nbr, root):
-    """Per free liquid body (the liquid particles sharing a cluster ``root``, an index into the
-    particles, none of which has a wall or solid neighbour), subtract the body's mass-weighted
+def remove_net_force(acc, m, phase, start, nbr, root, idx):
+    """Per free liquid body (the liquid particles ``idx`` sharing a cluster ``root``, an index into
+    the particles, none of which has a wall or solid neighbour), subtract the body's mass-weighted
     mean acceleration from all its particles.
 
     The capillary force on a closed surface sums to zero (the surface integral of gamma kappa n
@@ -188,12 +188,17 @@ def remove_net_force(acc, m, phase, start, nbr, root):
     dx = 0.18 mm in droplet-collision).  A body touching a wall is left alone (the wall takes the
     reaction of the contact line)."""
     n = acc.shape[0]
-    f = np.zeros((n, 3))
-    mass = np.zeros(n)
-    touches = np.zeros(n, np.bool_)
-    for a in range(n):
-        if phase[a] != LIQUID:
-            continue
+    f = np.empty((n, 3))             # per body, at its root's row (only those rows are touched)
+    mass = np.empty(n)
+    touches = np.empty(n, np.bool_)
+    for i in range(idx.shape[0]):
+        lab = root[idx[i]]
+        mass[lab] = 0.0
+        touches[lab] = False
+        for k in range(3):
+            f[lab, k] = 0.0
+    for i in range(idx.shape[0]):
+        a = idx[i]
         lab = root[a]
         mass[lab] += m[a]
         for k in range(3):
@@ -202,9 +207,10 @@ def remove_net_force(acc, m, phase, start, nbr, root):
             if phase[nbr[j]] != LIQUID:
                 touches[lab] = True
                 break
-    for a in range(n):
+    for i in range(idx.shape[0]):
+        a = idx[i]
         lab = root[a]
-        if phase[a] == LIQUID and not touches[lab]:
+        if not touches[lab]:
             for k in range(3):
                 acc[a, k] -= f[lab, k] / mass[lab]
 
@@ -274,7 +280,7 @@ class SurfaceTension:
                          par.rho0, self.gamma, self.s0, self.kappa, is_surf, self.kappa_bump, self.kappa_band, ws.vec)
         if not any(self.periodic):   # (a body closed through a periodic face is left alone)
             root = list_component_roots(s.x, nl.start, nl.nbr, s.phase == LIQUID, 2.0 * par.h, par.box)
-            remove_net_force(ws.vec, s.m, s.phase, nl.start, nl.nbr, root)
+            remove_net_force(ws.vec, s.m, s.phase, nl.start, nl.nbr, root, ws.liquid)
         if self.wetting is not None:
             self.wetting.add(s, nl, par, is_surf, self.normal_fit, self.fit_ok, self.gamma, ws.vec)
         add_acceleration(s.v, s.phase, ws.vec, dt)
