@@ -45,11 +45,11 @@ def _max_disp(x, x0, box):
     return np.sqrt(d.max()) if n > 0 else 0.0
 
 
-@njit(cache=True)
+@njit(parallel=True, cache=True)
 def _cells(x, lo, inv_cell, ncell):
     n = x.shape[0]
     c = np.empty(n, np.int64)
-    for i in range(n):
+    for i in prange(n):
         idx = 0
         for k in range(3):
             j = int(np.floor((x[i, k] - lo[k]) * inv_cell[k]))
@@ -177,8 +177,23 @@ class Grid:
     reach: np.ndarray    # (3,) cells per list radius along each axis (the stencil spans +-reach cells)
 
 
-def _grid(x, radius, domain_lo, domain_hi, periodic, r):
-    """Cells of edge >= radius / r along every axis (the stencil then spans +-r cells)."""
+@njit(cache=True)
+def _bounds(x):
+    """(min, max) of the points along each axis, one pass (x has at least one row)."""
+    lo = x[0].copy()
+    hi = x[0].copy()
+    for i in range(1, x.shape[0]):
+        for k in range(3):
+            if x[i, k] < lo[k]:
+                lo[k] = x[i, k]
+            elif x[i, k] > hi[k]:
+                hi[k] = x[i, k]
+    return lo, hi
+
+
+def _grid(x, radius, domain_lo, domain_hi, periodic, r, bounds=None):
+    """Cells of edge >= radius / r along every axis (the stencil then spans +-r cells);
+    ``bounds``: (min, max) of x per axis if already known."""
     lo = np.empty(3)
     inv = np.empty(3)
     nc = np.empty(3, np.int64)
@@ -193,7 +208,7 @@ def _grid(x, radius, domain_lo, domain_hi, periodic, r):
                                       "domain or reduce numerics.dx.")
             lo[k], inv[k], nc[k] = domain_lo[k], n / L, n
         else:
-            a, b = (float(x[:, k].min()), float(x[:, k].max())) if x.shape[0] else (0.0, 1.0)
+            a, b = (float(bounds[0][k]), float(bounds[1][k])) if x.shape[0] else (0.0, 1.0)
             n = max(1, int(np.floor((b - a) * r / radius)) + 1)
             lo[k], inv[k], nc[k] = a, r / radius, n
     return lo, inv, nc
@@ -206,10 +221,11 @@ def make_grid(x: np.ndarray, radius: float, domain_lo, domain_hi, periodic) -> G
     13.5 ms per build); over a large, sparsely filled box (the film's 586,000 wall particles in a
     domain of 20 M such cells) the counting sort over the cells would cost more than it saves."""
     r = 2
-    lo, inv, nc = _grid(x, radius, domain_lo, domain_hi, periodic, r)
+    bounds = _bounds(x) if x.shape[0] else None
+    lo, inv, nc = _grid(x, radius, domain_lo, domain_hi, periodic, r, bounds)
     if float(np.prod(nc.astype(float))) > max(x.shape[0], 1):
         try:
-            lo, inv, nc = _grid(x, radius, domain_lo, domain_hi, periodic, 1)
+            lo, inv, nc = _grid(x, radius, domain_lo, domain_hi, periodic, 1, bounds)
             r = 1
         except SimulationError:   # a period of 2.5-3 radii holds 5 half cells but not 3 whole ones
             pass

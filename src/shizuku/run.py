@@ -227,7 +227,7 @@ class Simulation:
             if per[k]:
                 s.x[:, k] = self.lo[k] + np.mod(s.x[:, k] - self.lo[k], self.hi[k] - self.lo[k])
         radius = (2.0 + self.cfg.numerics.skin) * self.par.h
-        self._select_active(radius)
+        reselected = self._select_active(radius)
         na = self.n_active
         order, grid, cell_start = neighbors.sort_order(s.x[:na], radius, self.lo, self.hi, per)
         s.permute_head(order)
@@ -239,34 +239,42 @@ class Simulation:
                                                           n_total=s.n)
         self.ws = Workspace.ensure(self.ws, s.n)
         if self.heat is not None:
-            self.heat.reorder(s)
+            if reselected or self.heat.wall_fixed.shape[0] != s.n:
+                self.heat.reorder(s)
+            else:
+                self.heat.permute_head(order)
 
     ACTIVE_MARGIN = 4.0   # list radii between the liquid's bounding box and the active region's edge
 
-    def _select_active(self, radius: float) -> None:
+    def _select_active(self, radius: float) -> bool:
         """Keep the wall particles that can neighbour the liquid (and solid) before the next
         selection at the head of the state.  The region is the bounding box of the non-wall
         particles grown by ACTIVE_MARGIN + 1 list radii; it is chosen again (one full permutation)
         only when that bounding box comes within one list radius of its edge, or when particles
         were removed.  The film's slope alone is 576,000 wall particles, of which a few thousand
         are near the liquid: sorting and permuting all of them at every rebuild cost 52 of the
-        117 ms of a rebuild (measured 2026-12-15)."""
+        117 ms of a rebuild (measured 2026-12-15).  Returns whether the whole state was permuted."""
         s = self.state
+        box = self._active_box
+        if box is not None and box[2] == s.n:
+            # every liquid and solid particle is in the head since the last selection
+            na = self.n_active
+            x = s.x[:na][s.phase[:na] != WALL]
+            if x.shape[0] and np.all(x.min(axis=0) - radius >= box[0]) and np.all(x.max(axis=0) + radius <= box[1]):
+                return False
         mat = s.phase != WALL
         per = np.asarray(self.cfg.domain.periodic)
         if not mat.any() or not (s.phase == WALL).any() or per.any():
             self.n_active, self._active_box = s.n, None    # (a periodic image may be anywhere)
-            return
+            return False
         lo, hi = s.x[mat].min(axis=0), s.x[mat].max(axis=0)
-        box = self._active_box
-        if (box is not None and box[2] == s.n and np.all(lo - radius >= box[0]) and np.all(hi + radius <= box[1])):
-            return
         grow = (self.ACTIVE_MARGIN + 1.0) * radius
         blo, bhi = lo - grow, hi + grow
         active = mat | np.all((s.x >= blo) & (s.x <= bhi), axis=1)
         s.permute(np.concatenate([np.flatnonzero(active), np.flatnonzero(~active)]))
         self.n_active = int(active.sum())
         self._active_box = (blo, bhi, s.n)
+        return True
 
     def _needs_rebuild(self, dt: float, vmax: float) -> bool:
         disp = self.nl.max_displacement(self.state.x, self.par.box)

@@ -105,7 +105,7 @@ def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=N
     start, nbr = nl.start, nl.nbr
     # the liquid particles and the walls next to them: the pair loops run over these index lists
     ws.liquid = np.flatnonzero(s.phase == LIQUID)
-    ws.near_walls = walls.near_walls(s.phase, start)
+    ws.near_walls = walls.near_walls(s.phase, start, nbr)
     walls.liquid_weight(s.phase, ws.liquid_w)
     # 0. free-surface particles, normals and the band below them (needed by surface tension and
     #    shifting only; ws.band is computed BAND_HOPS supports deep, as shifting reads it)

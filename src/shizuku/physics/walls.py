@@ -18,7 +18,7 @@ from ..state import LIQUID
 @njit(parallel=True, fastmath=True, cache=True)
 def extrapolate_from_liquid(x, liquid_w, start, nbr, widx, h, sigma, box, q, body, out):
     """out[w, :] = Shepard average of q[f, :] (1 or 3 columns) over liquid neighbours f of every non-liquid w in
-    ``widx`` (the walls with a neighbour list: see :func:`near_walls`),
+    ``widx`` (the walls with liquid in their neighbour list: see :func:`near_walls`),
     plus body . (r_w - r_f) averaged the same way into column 0.  Rows of liquid particles are
     left alone, so ``out`` may be ``q`` itself.  A wall with no liquid nearby gets 0.
     ``liquid_w``: 1.0 for liquid particles, 0.0 otherwise (:func:`liquid_weight`): the weight
@@ -61,8 +61,25 @@ def liquid_weight(phase, out):
         out[a] = 1.0 if phase[a] == LIQUID else 0.0
 
 
-def near_walls(phase, start):
-    """Indices of the non-liquid particles with a neighbour list (the walls and solids next to
-    liquid or solid particles: neighbors.build_material_and_wall_lists); the others take part in
-    no pair loop."""
-    return np.flatnonzero((phase != LIQUID) & (start[1:] > start[:-1]))
+@njit(parallel=True, cache=True)
+def _has_liquid_neighbour(phase, start, nbr, out):
+    for a in prange(phase.shape[0]):
+        out[a] = False
+        if phase[a] == LIQUID:
+            continue
+        for k in range(start[a], start[a + 1]):
+            if phase[nbr[k]] == LIQUID:
+                out[a] = True
+                break
+
+
+def near_walls(phase, start, nbr):
+    """Indices of the wall and solid particles with a liquid particle in their neighbour list:
+    the only non-liquid particles whose extrapolated values (pressure, ghost velocity) a liquid
+    particle can read, as every liquid particle within 2h of one is in its list (the lists are
+    symmetric and cover the support plus the skin).  The others keep pressure 0 and take part in
+    no pair loop over walls: late in the film 15,000 solid particles and the walls under them
+    have lists but no liquid near."""
+    flag = np.empty(phase.shape[0], np.bool_)
+    _has_liquid_neighbour(phase, start, nbr, flag)
+    return np.flatnonzero(flag)
