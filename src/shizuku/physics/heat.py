@@ -68,9 +68,7 @@ def heat_pair(m_b, rho_a, rho_b, k_ab, r2, f, h):
 @njit(parallel=True, fastmath=True, cache=True)
 def ghost_temperature(x, T, phase, wall_fixed, start, nbr, h, sigma, box, out):
     """out = T for liquid and solid; T_g = 2 T_s - Shepard average of the material's T for
-    fixed-temperature wall particles (T_s where no material is near).  A wall particle's list
-    holds liquid and solid particles only (neighbors.build_material_and_wall_lists), so the loop
-    does not test the neighbour's phase."""
+    fixed-temperature wall particles (T_s where no material is near)."""
     r2max = 4.0 * h * h
     for a in prange(x.shape[0]):
         out[a] = T[a]
@@ -80,6 +78,8 @@ def ghost_temperature(x, T, phase, wall_fixed, start, nbr, h, sigma, box, out):
         den = 0.0
         for j in range(start[a], start[a + 1]):
             b = nbr[j]
+            if phase[b] == WALL:
+                continue
             dx, dy, dz = pair_vector(x, x, a, b, box)
             r2 = dx * dx + dy * dy + dz * dz
             if r2 >= r2max:
