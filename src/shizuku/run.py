@@ -281,12 +281,19 @@ class Simulation:
         return 2.0 * (disp + 2.0 * vmax * dt) + 0.02 * self.par.h > self.cfg.numerics.skin * self.par.h
 
     # -- time step -------------------------------------------------------------------------
+    def _head(self) -> ParticleState:
+        """Views of the active head (rebuild): it holds every liquid and solid particle, and the far
+        walls behind it take part in nothing, so the per-step checks need not scan them (the
+        film's slope: 586,000 wall particles, 16,000 of the rest)."""
+        na = self.n_active if self.nl is not None else self.state.n
+        return self.state.head(na)
+
     def choose_dt(self) -> tuple[float, float]:
-        s = self.state
+        s = self._head()
         liq = s.phase == LIQUID
         accel = float(np.linalg.norm(self.par.gravity))
         # isolated: no entry in the neighbour list of the last build (free flight, timestep.py)
-        free = liq & (np.diff(self.nl.start) == 0) if self.nl is not None else np.zeros_like(liq)
+        free = liq & (np.diff(self.nl.start[:s.n + 1]) == 0) if self.nl is not None else np.zeros_like(liq)
         v_int, v_free = timestep.max_speed(s.v[liq & ~free]), timestep.max_speed(s.v[free])
         vmax = max(v_int, v_free)     # of every liquid particle: the neighbour-list skin needs it
         alpha = heat_mod.max_diffusivity(s, self.par.rho0) if self.heat is not None else 0.0
@@ -301,7 +308,7 @@ class Simulation:
 
     # -- checks (plain numpy, outside fastmath kernels, so NaN tests are not optimised away) --
     def check(self) -> None:
-        s = self.state
+        s = self._head()
         liq = s.phase == LIQUID
         # wall particles do not move and take their pressure (and ghost values) from the liquid:
         # only the liquid and solid rows need the test
@@ -338,7 +345,7 @@ class Simulation:
         self.rebuild()
 
     def _guard(self, s: ParticleState) -> None:
-        liq = np.flatnonzero(s.phase == LIQUID)
+        liq = np.flatnonzero(s.phase[:self.n_active] == LIQUID)
         x = s.x[liq]
         moved = geometry.push_out_of_walls(self.walls, x, self.t)
         if moved:

@@ -65,6 +65,10 @@ class ParticleState:
     def arrays(self) -> dict[str, np.ndarray]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
+    def head(self, n: int) -> "ParticleState":
+        """Views of the first ``n`` rows of every array (writes go through)."""
+        return ParticleState(**{name: a[:n] for name, a in self.arrays().items()})
+
     def permute(self, order: np.ndarray) -> None:
         """Reorder every per-particle array (cell-order storage after a counting sort)."""
         for name, a in self.arrays().items():
