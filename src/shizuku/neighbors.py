@@ -26,6 +26,11 @@ class NeighborList:
     x_built: np.ndarray  # positions at build time (for the skin criterion)
     max_count: int = 0   # longest list of a built (non-wall) particle: the next build's buffer hint
 
+    def head(self, n: int) -> "NeighborList":
+        """The lists of the first ``n`` particles (those past them are empty: the far walls)."""
+        return self if n == self.start.shape[0] - 1 else NeighborList(self.start[:n + 1], self.nbr, self.radius,
+                                                                        self.x_built, self.max_count)
+
     def max_displacement(self, x: np.ndarray, box: np.ndarray) -> float:
         return float(_max_disp(x[:self.x_built.shape[0]], self.x_built, box))   # (rows past it: far walls)
 

@@ -39,7 +39,7 @@ from .physics.density import summation_density
 from .physics.surface_tension import SurfaceTension
 from .physics.pressure_correction import lattice_diagonal
 from .state import LIQUID, SOLID, WALL, ParticleState
-from .step import Params, Workspace, advance
+from .step import Params, StepInfo, Workspace, advance
 
 CHECKPOINT = "checkpoint.h5"
 # the arrays a step changes (kept to restore the last good state when a step fails its checks);
@@ -175,9 +175,7 @@ class Simulation:
             dt = min(dt, duration - t)
             if self._needs_rebuild(dt, vmax):
                 self.rebuild()
-            s = self.state
-            info = advance(s, self.nl, self.par, dt, self.ws, guard=self._guard if self.walls else None,
-                           tension=self.tension)   # no heat transfer before t = 0
+            info = self._advance(dt, heat=False)   # no heat transfer before t = 0
             s.v[:] = 0.0
             self.check()
             t += dt
@@ -281,12 +279,24 @@ class Simulation:
         return 2.0 * (disp + 2.0 * vmax * dt) + 0.02 * self.par.h > self.cfg.numerics.skin * self.par.h
 
     # -- time step -------------------------------------------------------------------------
+    def _advance(self, dt: float, heat: bool) -> StepInfo:
+        """One step of the pipeline (step.advance) over the active head: the far walls behind it
+        have empty lists and are nobody's neighbours, so the step's whole-array passes need not
+        run over them (the film: 78,000 of 602,000 rows early on)."""
+        na = self.n_active
+        ws = self.ws.head(na)
+        info = advance(self._head(), self.nl.head(na), self.par, dt, ws,
+                       guard=self._guard if self.walls else None, tension=self.tension,
+                       heat=self.heat if heat else None)
+        self.ws.take(ws)
+        return info
+
     def _head(self) -> ParticleState:
         """Views of the active head (rebuild): it holds every liquid and solid particle, and the far
         walls behind it take part in nothing, so the per-step checks need not scan them (the
         film's slope: 586,000 wall particles, 16,000 of the rest)."""
         na = self.n_active if self.nl is not None else self.state.n
-        return self.state.head(na)
+        return self.state if na == self.state.n else self.state.head(na)
 
     def choose_dt(self) -> tuple[float, float]:
         s = self._head()
@@ -382,8 +392,7 @@ class Simulation:
         # the step changes the active head only (the far walls behind it have no neighbours)
         na = self.n_active
         backup = {k: getattr(s, k)[:na].copy() for k in changed}
-        info = advance(s, self.nl, self.par, dt, self.ws, guard=self._guard if self.walls else None,
-                       tension=self.tension, heat=self.heat)
+        info = self._advance(dt, heat=True)
         try:
             self.check()
         except SimulationError:

@@ -84,6 +84,26 @@ class Workspace:
     def ensure(cls, ws: "Workspace | None", n: int) -> "Workspace":
         return ws if ws is not None and ws.n == n else cls(n)
 
+    STEP_ATTRIBUTES = ("liquid", "near_walls", "omega")   # set by each step, not per-particle arrays
+
+    def head(self, n: int) -> "Workspace":
+        """The workspace of a step over the first ``n`` particles only (the active head,
+        ParticleState.head): its per-particle arrays are views of these; :meth:`take` hands the
+        step's other attributes back."""
+        if n == self.n:
+            return self
+        h = object.__new__(Workspace)
+        for k, v in vars(self).items():
+            setattr(h, k, v[:n] if isinstance(v, np.ndarray) and k not in self.STEP_ATTRIBUTES else v)
+        h.n = n
+        return h
+
+    def take(self, other: "Workspace") -> None:
+        """Keep the per-step attributes a step set on ``other`` (a :meth:`head` of this one)."""
+        if other is not self:
+            for k in self.STEP_ATTRIBUTES:
+                setattr(self, k, getattr(other, k))
+
 
 @njit(parallel=True, fastmath=True, cache=True)
 def _velocity_update(v, x, x_pred, phase, dt):

@@ -194,9 +194,10 @@ class HeatTransfer:
 
     def advance(self, s, nl, par, dt: float) -> None:
         """Conduct for dt, then update temperatures and phases from the enthalpy (in place)."""
-        if self.wall_fixed.shape[0] != s.n:
+        n = s.n   # the whole state, or its active head (run.Simulation.do_step)
+        if self.wall_fixed.shape[0] < n:
             self.reorder(s)
-        conduct(self.form, s, nl, par, self.wall_fixed, dt, self.rate, self.t_ghost)
+        conduct(self.form, s, nl, par, self.wall_fixed[:n], dt, self.rate[:n], self.t_ghost[:n])
         self.update_phases(s)
 
     def update_phases(self, s) -> None:
