@@ -111,7 +111,9 @@ def smooth_on_surface(x, idx, start, nbr, h, sigma, box, kappa_raw, ok, kappa):
 def csf_acceleration(x, m, rho, phase, start, nbr, idx, h, sigma, sigma_g, box, rho0, gamma, s0, kappa_p, is_surf,
                      kappa_own, kappa_band, acc):
     """acc_a = gamma kappa_a grad C_a / (s0 rho_a) for liquid a; kappa_a from the surface particles
-    within 2h (kappa_p, valid where is_surf).  Walls and solids count in C (perfect wetting)."""
+    within 2h (kappa_p, valid where is_surf, 0 elsewhere).  Walls and solids count in C (perfect
+    wetting).  The surface particles' weights are summed as W_ab * [b is a surface particle],
+    a float mask, not behind a test of is_surf[b] in the loop (which kept it from vectorising)."""
     n = x.shape[0]
     r2max = 4.0 * h * h
     for a in prange(n):
@@ -120,6 +122,9 @@ def csf_acceleration(x, m, rho, phase, start, nbr, idx, h, sigma, sigma_g, box, 
         acc[a, 2] = 0.0
         kappa_band[a] = 0.0
     vol = neighbour_volumes(m, rho, phase, rho0)
+    surf_w = np.empty(n)
+    for b in prange(n):
+        surf_w[b] = 1.0 if is_surf[b] else 0.0
     for i in prange(idx.shape[0]):   # the liquid particles ``idx``
         a = idx[i]
         wsum = 0.0
@@ -143,10 +148,9 @@ def csf_acceleration(x, m, rho, phase, start, nbr, idx, h, sigma, sigma_g, box, 
             gx -= f * dx
             gy -= f * dy
             gz -= f * dz
-            if is_surf[b]:
-                wt = w(r, h, sigma)
-                wsum += wt
-                ksum += wt * kappa_p[b]
+            wt = w(r, h, sigma) * surf_w[b]
+            wsum += wt
+            ksum += wt * kappa_p[b]
         if wsum == 0.0:
             continue
         kap = ksum / wsum + kappa_own[a]
