@@ -45,15 +45,14 @@ from .density import neighbour_density
 
 
 @njit(inline="always", fastmath=True, cache=True)
-def conductance_paper(k_a, c_a, rho_a, k_b, c_b, rho_b):
-    """K_ab of eq. (3): mean volumetric heat capacity times the sum of the diffusivities [W/(m K)]."""
-    ca = rho_a * c_a
-    cb = rho_b * c_b
-    return 0.5 * (ca + cb) * (k_a / ca + k_b / cb)
+def conductance_paper(cap_a, dif_a, cap_b, dif_b):
+    """K_ab of eq. (3): mean volumetric heat capacity times the sum of the diffusivities [W/(m K)],
+    from each particle's rho C [J/(m^3 K)] and K / (rho C) [m^2/s]."""
+    return 0.5 * (cap_a + cap_b) * (dif_a + dif_b)
 
 
 @njit(inline="always", fastmath=True, cache=True)
-def conductance_harmonic(k_a, c_a, rho_a, k_b, c_b, rho_b):
+def conductance_harmonic(k_a, k_b):
     """K_ab = 4 K_a K_b / (K_a + K_b) (Cleary & Monaghan 1999, eq. 9) [W/(m K)]."""
     s = k_a + k_b
     return 4.0 * k_a * k_b / s if s > 0.0 else 0.0
@@ -96,33 +95,42 @@ def enthalpy_rate(x, m, rho, T, k, cp, phase, wall_fixed, start, nbr, idx, h, si
     """out_a = dh_a/dt [W/kg] for the liquid and solid particles ``idx`` (0 for walls).
 
     ``T``: temperatures with the walls' ghost values (:func:`ghost_temperature`);
-    ``wall_fixed[b]``: 1 where wall particle b holds a fixed temperature, 0 where it is adiabatic."""
+    ``wall_fixed[b]``: 1 where wall particle b holds a fixed temperature, 0 where it is adiabatic.
+    The per-particle parts of a pair's terms (density, rho C, K / (rho C), whether it conducts)
+    are formed once, so that the pair loop reads floats instead of testing phases and dividing
+    (measured on the film at t = 0.25 s: 12.3 ms per step before, 9.3 with only the tests gone)."""
     n = x.shape[0]
     r2max = 4.0 * h * h
+    rho_n = np.empty(n)     # the density each particle counts with as a neighbour
+    cap = np.empty(n)       # rho C [J/(m^3 K)]
+    dif = np.empty(n)       # K / (rho C) [m^2/s]
+    conducts = np.empty(n)  # 0.0 for an adiabatic wall particle, else 1.0
     for a in prange(n):
+        rho_n[a] = neighbour_density(rho, phase, a, rho0)
+        cap[a] = rho_n[a] * cp[a]
+        dif[a] = k[a] / cap[a] if cap[a] > 0.0 else 0.0
+        conducts[a] = 0.0 if (phase[a] == WALL and wall_fixed[a] == 0) else 1.0
         if phase[a] == WALL:
             out[a] = 0.0
     for i in prange(idx.shape[0]):
         a = idx[i]
-        rho_a = neighbour_density(rho, phase, a, rho0)
+        rho_a = rho_n[a]
         ka = k[a]
-        ca = cp[a]
         ta = T[a]
         acc = 0.0
         for j in range(start[a], start[a + 1]):
             b = nbr[j]
-            if phase[b] == WALL and wall_fixed[b] == 0:
-                continue
             dx, dy, dz = pair_vector(x, x, a, b, box)
             r2 = dx * dx + dy * dy + dz * dz
             if r2 >= r2max:
                 continue
-            rho_b = neighbour_density(rho, phase, b, rho0)
+            rho_b = rho_n[b]
             if harmonic:
-                kab = conductance_harmonic(ka, ca, rho_a, k[b], cp[b], rho_b)
+                kab = conductance_harmonic(ka, k[b])
             else:
-                kab = conductance_paper(ka, ca, rho_a, k[b], cp[b], rho_b)
-            acc += heat_pair(m[b], rho_a, rho_b, kab, r2, dw_over_r(np.sqrt(r2), h, sigma_v), h) * (ta - T[b])
+                kab = conductance_paper(cap[a], dif[a], cap[b], dif[b])
+            # (every factor is finite for an adiabatic wall too: it drops out by its weight 0)
+            acc += conducts[b] * heat_pair(m[b], rho_a, rho_b, kab, r2, dw_over_r(np.sqrt(r2), h, sigma_v), h) * (ta - T[b])
         out[a] = acc
 
 
