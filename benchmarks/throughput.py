@@ -2,15 +2,18 @@
 
     python benchmarks/throughput.py --particles 50000 [--steps 20]
 
-Prints JSON: particles, steps, particle-steps/s, mean correction sweeps per step and wall
-seconds per simulated second.  The first call compiles the kernels (cached afterwards); a
-warm-up of two steps is excluded from the timing.
+Prints JSON: particles, steps, particle-steps/s, mean correction sweeps per step, wall
+seconds per simulated second, and the process's peak resident memory (the whole process,
+interpreter and compiled kernels included) per particle, wall particles counted.  The first
+call compiles the kernels (cached afterwards); a warm-up of two steps is excluded from the
+timing.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import resource
 import time
 
 import shizuku
@@ -38,12 +41,14 @@ def main() -> None:
         sim.do_step(1e9)
     wall = time.perf_counter() - t0
     n = int((sim.state.phase == 0).sum())
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024   # ru_maxrss is in KiB on Linux
     print(json.dumps({
         "case": "dam-break", "dx": dx, "particles": n, "wall_particles": int(sim.state.n - n), "steps": args.steps,
         "particle_steps_per_s": n * args.steps / wall,
         "iterations_mean": (sim.stats["sweeps_total"] - sweeps0) / args.steps,
         "wall_seconds_per_simulated_second": wall / (sim.t - t_sim0),
         "simulated_time": sim.t - t_sim0, "wall_time_s": wall,
+        "peak_rss_mb": peak / 2**20, "peak_rss_bytes_per_particle": peak / sim.state.n,
     }, indent=2))
 
 

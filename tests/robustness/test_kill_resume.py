@@ -43,6 +43,12 @@ def _final(out: Path):
 
 def test_sigkill_and_resume_equals_uninterrupted(tmp_path):
     rng = random.Random(7)
+    # a short first run compiles and caches the case's kernels, so that the reference and the
+    # killed runs all load the same machine code (a kernel compiled in the running process is
+    # optimised differently from the cached one and differs in the last bits: numba #10617,
+    # tests/robustness/test_thread_determinism.py)
+    subprocess.run(_cli("run", "poiseuille", "--out", str(tmp_path / "warm-up"), "--quiet",
+                        "--set", "case.end_time=0.0125", "--set", "case.output_interval=0.0125"), check=True)
     ref = tmp_path / "ref"
     subprocess.run(_cli("run", "poiseuille", "--out", str(ref), "--quiet", *ARGS), check=True)
     out = tmp_path / "killed"

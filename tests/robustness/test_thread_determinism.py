@@ -1,5 +1,11 @@
 """Runs are deterministic whatever the thread count (issue 7): every parallel loop writes only its
-own particle and sums its neighbours in list order, so 1 and 2 threads give the same bits."""
+own particle and sums its neighbours in list order, so 1 and 2 threads give the same bits.
+
+Both compared runs must execute the same machine code: numba optimises a kernel it compiles in
+the running process differently from the same kernel loaded from its cache (numba issue #10617),
+which with fastmath changes the last bits (measured 2026-12-16: |dp| 2e-13 Pa after 10 steps of
+this case, at the code of b326a1d and after it).  A first run fills the cache, so that the two
+compared runs both load it whatever ran before them."""
 
 import os
 import subprocess
@@ -21,6 +27,7 @@ def _run(out, threads):
 
 
 def test_one_and_two_threads_give_identical_results(tmp_path):
+    _run(tmp_path / "warm-up", 1)      # compiles and caches every kernel of the case (see above)
     a = _run(tmp_path / "t1", 1)
     b = _run(tmp_path / "t2", 2)
     for u, w in zip(a, b):
