@@ -355,7 +355,7 @@ class Simulation:
         self.rebuild()
 
     def _guard(self, s: ParticleState) -> None:
-        liq = np.flatnonzero(s.phase[:self.n_active] == LIQUID)
+        liq = np.flatnonzero(s.phase == LIQUID)   # s: the active head (_advance)
         x = s.x[liq]
         moved = geometry.push_out_of_walls(self.walls, x, self.t)
         if moved:

@@ -150,7 +150,8 @@ def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=N
     # 3. position correction until the density is uniform; P accumulates in s.p
     ws.x_pred[:] = s.x
     sweeps, err, ok, omega = pressure_correction.correct_positions(
-        par.method, x=s.x, m=s.m, phase=s.phase, liquid_w=ws.liquid_w, start=start, nbr=nbr, idx=ws.liquid, widx=ws.near_walls, h=par.h,
+        par.method, x=s.x, m=s.m, phase=s.phase, liquid_w=ws.liquid_w, start=start, nbr=nbr, idx=ws.liquid,
+        widx=ws.near_walls, h=par.h,
         sigma=par.sigma, sigma_g=par.sigma_g, box=par.box, rho0=par.rho0, g=par.gravity, rho=s.rho, p=s.p, dt=dt,
         omega=min(par.omega, ws.omega), d_uniform=par.d_uniform,
         tol=par.tol, max_iter=par.max_iter, warm_start=par.warm_start, dp=ws.dp, err=ws.err, work=ws.vec, p_floor=ws.p_floor,

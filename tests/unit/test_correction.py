@@ -11,7 +11,8 @@ from shizuku.state import LIQUID
 def _correct(sim, omega):
     s, par, ws = sim.state, sim.par, sim.ws
     return pc.correct_positions(
-        par.method, x=s.x, m=s.m, phase=s.phase, liquid_w=(s.phase == LIQUID).astype(float), start=sim.nl.start, nbr=sim.nl.nbr,
+        par.method, x=s.x, m=s.m, phase=s.phase, liquid_w=(s.phase == LIQUID).astype(float), start=sim.nl.start,
+        nbr=sim.nl.nbr,
         idx=np.flatnonzero(s.phase == LIQUID), widx=near_walls(s.phase, sim.nl.start, sim.nl.nbr), h=par.h, sigma=par.sigma,
         sigma_g=par.sigma_g, box=par.box, rho0=par.rho0, g=par.gravity, rho=s.rho, p=s.p, dt=1e-3, omega=omega,
         d_uniform=par.d_uniform, tol=1e-3, max_iter=300, warm_start=False, dp=ws.dp, err=ws.err, work=ws.vec,

@@ -130,7 +130,8 @@ def enthalpy_rate(x, m, rho, T, k, cp, phase, wall_fixed, start, nbr, idx, h, si
             else:
                 kab = conductance_paper(cap[a], dif[a], cap[b], dif[b])
             # (every factor is finite for an adiabatic wall too: it drops out by its weight 0)
-            acc += conducts[b] * heat_pair(m[b], rho_a, rho_b, kab, r2, dw_over_r(np.sqrt(r2), h, sigma_v), h) * (ta - T[b])
+            f = dw_over_r(np.sqrt(r2), h, sigma_v)
+            acc += conducts[b] * heat_pair(m[b], rho_a, rho_b, kab, r2, f, h) * (ta - T[b])
         out[a] = acc
 
 

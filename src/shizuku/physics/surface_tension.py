@@ -116,15 +116,14 @@ def csf_acceleration(x, m, rho, phase, start, nbr, idx, h, sigma, sigma_g, box, 
     a float mask, not behind a test of is_surf[b] in the loop (which kept it from vectorising)."""
     n = x.shape[0]
     r2max = 4.0 * h * h
+    surf_w = np.empty(n)
     for a in prange(n):
         acc[a, 0] = 0.0
         acc[a, 1] = 0.0
         acc[a, 2] = 0.0
         kappa_band[a] = 0.0
+        surf_w[a] = 1.0 if is_surf[a] else 0.0
     vol = neighbour_volumes(m, rho, phase, rho0)
-    surf_w = np.empty(n)
-    for b in prange(n):
-        surf_w[b] = 1.0 if is_surf[b] else 0.0
     for i in prange(idx.shape[0]):   # the liquid particles ``idx``
         a = idx[i]
         wsum = 0.0
