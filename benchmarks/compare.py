@@ -295,17 +295,39 @@ def main() -> None:
     write_results(summary)
 
 
+BEGIN, END = "<!-- generated: begin -->", "<!-- generated: end -->"
+
+
+def replace_section(path: Path, heading: str, body: str) -> None:
+    """Put ``body`` between the generated-text markers of the section ``heading`` of ``path``.
+
+    Everything else in the file (other sections, the notes written under a table) is kept; a
+    section not yet in the file is appended.  Written to a temporary file, then renamed."""
+    old = path.read_text() if path.exists() else "# Benchmarks\n"
+    block = f"{BEGIN}\n{body.rstrip()}\n{END}"
+    if heading in old:
+        start = old.index(heading) + len(heading)
+        nxt = old.find("\n## ", start)
+        end_sec = len(old) if nxt < 0 else nxt
+        sec = old[start:end_sec]
+        if BEGIN in sec and END in sec:
+            sec = sec[:sec.index(BEGIN)] + block + sec[sec.index(END) + len(END):]
+        else:
+            sec = "\n\n" + block + "\n" + sec
+        text = old[:start] + sec + old[end_sec:]
+    else:
+        text = old.rstrip() + f"\n\n{heading}\n\n{block}\n"
+    tmp = path.with_suffix(".md.tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
 def write_results(summary: dict) -> None:
-    """benchmarks/RESULTS.md: the dam-break table (the droplet table is kept if present)."""
-    path = HERE / "RESULTS.md"
-    head = ("# Benchmarks\n\n## 3D dam break against PySPH and SPlisHSPlasH\n\n"
-            "Reproduce: `python benchmarks/compare.py` (installs the peers into `benchmarks/.peers` on first use).\n\n")
-    old = path.read_text() if path.exists() else ""
-    rest = old[old.index("\n## ", old.index("## 3D dam break") + 5):] if "## 3D dam break" in old and \
-        "\n## " in old[old.index("## 3D dam break") + 5:] else ""
-    text = head + table(summary) + "\n" + rest
+    """benchmarks/RESULTS.md: the dam-break table (the notes under it and the other sections kept)."""
+    body = ("Reproduce: `python benchmarks/compare.py` (installs the peers into `benchmarks/.peers` on first use).\n\n"
+            + table(summary) + "\n")
     print(table(summary))
-    path.write_text(text)
+    replace_section(HERE / "RESULTS.md", "## 3D dam break against PySPH and SPlisHSPlasH", body)
 
 
 def table(summary: dict) -> str:
