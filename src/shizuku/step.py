@@ -70,6 +70,7 @@ class Workspace:
         self.diag = np.zeros(n)                   # the Jacobi diagonal D of the step (pressure_correction)
         self.coef = np.zeros(n)                   # dp / rho^2 per particle (pressure_correction.shift)
         self.err = np.zeros(n)
+        self.q = np.zeros(n)                      # m / rho per particle (viscosity.apply_viscosity)
         self.liquid_w = np.zeros(n)               # 1.0 liquid, 0.0 wall or solid (walls.liquid_weight), each step
         self.lam = np.ones(n)                     # smallest eigenvalue of the renormalisation matrix
         self.normal = np.zeros((n, 3))            # outward unit normal (surface particles)
@@ -146,7 +147,7 @@ def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=N
     viscosity.wall_ghost_velocity(s.x, s.v, ws.liquid_w, start, nbr, ws.liquid, ws.near_walls, par.h, par.sigma, par.box,
                                   ws.vg)
     viscosity.apply_viscosity(s.x, s.v, s.m, s.rho, s.mu, start, nbr, ws.liquid, par.h, par.sigma_v, par.box, dt,
-                              ws.vec, ws.vg, par.mcg, par.xi)
+                              ws.vec, ws.vg, ws.q, par.mcg, par.xi)
     # 3. position correction until the density is uniform; P accumulates in s.p
     ws.x_pred[:] = s.x
     sweeps, err, ok, omega = pressure_correction.correct_positions(

@@ -19,7 +19,7 @@ def accel(sim, v, form, morris_part=0.0):
     vg = np.zeros_like(v)
     vg[liq] = v[liq]     # the neighbours' velocities, as wall_ghost_velocity leaves them (no walls here)
     viscosity.apply_viscosity(x, vv, s.m, s.rho, s.mu, nl.start, nl.nbr, liq, par.h, par.sigma_v, par.box, 1.0,
-                              np.zeros_like(v), vg, viscosity.mcg_weight(form, morris_part), par.xi)
+                              np.zeros_like(v), vg, np.zeros(len(v)), viscosity.mcg_weight(form, morris_part), par.xi)
     return vv - v
 
 

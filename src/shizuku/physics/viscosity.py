@@ -44,15 +44,20 @@ def mcg_weight(operator: str, morris_fraction: float = 0.0) -> float:
 
 
 @njit(inline="always", fastmath=True, cache=True)
-def viscous_pair(m_b, mu_a, mu_b, rho_a, rho_b, r2, f, h):
-    """Scalar c such that the pair's acceleration on a is c * v_ab  [1/s];  f = (dW/dr)/r."""
-    return m_b * (mu_a + mu_b) * f * r2 / (rho_a * rho_b * (r2 + 0.01 * h * h))
+def pair_factor(q_b, mu_a, mu_b, r2, f, h):
+    """g = (m_b / rho_b) (mu_a + mu_b) f / (|r_ab|^2 + eta^2), eta^2 = 0.01 h^2, f = (dW/dr)/r
+    [kg/(m^6 s)]: the factor the two forms share.  Per pair, the Morris form (module docstring)
+    adds g |r_ab|^2 v_ab / rho_a and the Monaghan-Cleary-Gingold form xi g (v_ab . r_ab) r_ab / rho_a
+    to dv_a/dt; ``q_b`` = m_b / rho_b is formed once per particle (:func:`particle_volumes`) and
+    1 / rho_a once per row, so the pair loop neither gathers m and rho nor divides by them."""
+    return q_b * (mu_a + mu_b) * f / (r2 + 0.01 * h * h)
 
 
-@njit(inline="always", fastmath=True, cache=True)
-def mcg_pair(m_b, mu_a, mu_b, rho_a, rho_b, r2, f, h, xi):
-    """Scalar c such that the pair's acceleration on a is c (v_ab . r_ab) r_ab  [1/(m^2 s)]."""
-    return xi * m_b * (mu_a + mu_b) * f / (rho_a * rho_b * (r2 + 0.01 * h * h))
+@njit(parallel=True, fastmath=True, cache=True)
+def particle_volumes(m, rho, q):
+    """q_a = m_a / rho_a for every row (the neighbour's factor of :func:`pair_factor`)."""
+    for a in prange(m.shape[0]):
+        q[a] = m[a] / rho[a]
 
 
 @njit(cache=True)
@@ -71,22 +76,30 @@ def wall_ghost_velocity(x, v, liquid_w, start, nbr, idx, widx, h, sigma, box, vg
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def apply_viscosity(x, v, m, rho, mu, start, nbr, idx, h, sigma, box, dt, acc, vg, mcg=0.0, xi=5.0):
+def apply_viscosity(x, v, m, rho, mu, start, nbr, idx, h, sigma, box, dt, acc, vg, q, mcg=0.0, xi=5.0):
     """v += dt a_visc and r += dt^2 a_visc (the move then equals r + dt v) for liquid particles;
     a_visc = mcg * (Monaghan-Cleary-Gingold form, coefficient ``xi``) + (1 - mcg) * (Morris form),
-    both the same mu lap v in the bulk (``mcg`` from :func:`mcg_weight`).
+    both the same mu lap v in the bulk (``mcg`` from :func:`mcg_weight`; pair terms:
+    :func:`pair_factor`).
 
     Accelerations are computed from the velocities before any update (Jacobi) into the work
     array ``acc`` (N, 3), then applied.  ``vg`` holds the walls' ghost velocities
     (:func:`wall_ghost_velocity`), its liquid rows their velocities: the pair loop reads the
-    neighbour's from it without testing its phase.  ``idx``: the liquid particles
-    (the loops run over this list so that the threads share the work)."""
+    neighbour's from it without testing its phase.  ``q``: work array (N,), filled with m / rho.
+    ``idx``: the liquid particles (the loops run over this list so that the threads share the
+    work).  Measured (2 threads, 650k-700k list entries): 5.3 -> 3.3 ms on the collision, 4.7 ->
+    2.6 ms on the dam break, against gathering m_b and rho_b and dividing by them per pair."""
+    particle_volumes(m, rho, q)
     r2max = 4.0 * h * h
     for i in prange(idx.shape[0]):
         a = idx[i]
-        ax = 0.0
-        ay = 0.0
-        az = 0.0
+        mx = 0.0   # sum of g (v_ab . r_ab) r_ab  (Monaghan-Cleary-Gingold)
+        my = 0.0
+        mz = 0.0
+        nx = 0.0   # sum of g |r_ab|^2 v_ab  (Morris)
+        ny = 0.0
+        nz = 0.0
+        mu_a = mu[a]
         for k in range(start[a], start[a + 1]):
             b = nbr[k]
             dx, dy, dz = pair_vector(x, x, a, b, box)
@@ -96,23 +109,22 @@ def apply_viscosity(x, v, m, rho, mu, start, nbr, idx, h, sigma, box, dt, acc, v
             ux = v[a, 0] - vg[b, 0]
             uy = v[a, 1] - vg[b, 1]
             uz = v[a, 2] - vg[b, 2]
-            f = dw_over_r(np.sqrt(r2), h, sigma)
-            if mcg > 0.0:
-                c = mcg * mcg_pair(m[b], mu[a], mu[b], rho[a], rho[b], r2, f, h, xi) * (ux * dx + uy * dy + uz * dz)
-                ax += c * dx
-                ay += c * dy
-                az += c * dz
-            if mcg < 1.0:
-                c = (1.0 - mcg) * viscous_pair(m[b], mu[a], mu[b], rho[a], rho[b], r2, f, h)
-                ax += c * ux
-                ay += c * uy
-                az += c * uz
-        acc[a, 0] = ax
-        acc[a, 1] = ay
-        acc[a, 2] = az
+            g = pair_factor(q[b], mu_a, mu[b], r2, dw_over_r(np.sqrt(r2), h, sigma), h)
+            c = g * (ux * dx + uy * dy + uz * dz)
+            mx += c * dx
+            my += c * dy
+            mz += c * dz
+            g *= r2
+            nx += g * ux
+            ny += g * uy
+            nz += g * uz
+        cm = mcg * xi / rho[a]
+        cn = (1.0 - mcg) / rho[a]
+        acc[a, 0] = cm * mx + cn * nx
+        acc[a, 1] = cm * my + cn * ny
+        acc[a, 2] = cm * mz + cn * nz
     for i in prange(idx.shape[0]):
         a = idx[i]
         for k in range(3):
             v[a, k] += dt * acc[a, k]
             x[a, k] += dt * dt * acc[a, k]
-
