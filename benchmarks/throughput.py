@@ -1,12 +1,16 @@
 """Dam-break throughput at a requested particle count.
 
-    python benchmarks/throughput.py --particles 50000 [--steps 20]
+    python benchmarks/throughput.py --particles 50000 [--steps 20] [--warmup 2]
+    NUMBA_NUM_THREADS=1 python benchmarks/throughput.py ...   (thread scaling: run with 1 and 2)
 
-Prints JSON: particles, steps, particle-steps/s, mean correction sweeps per step, wall
-seconds per simulated second, and the process's peak resident memory (the whole process,
-interpreter and compiled kernels included) per particle, wall particles counted.  The first
-call compiles the kernels (cached afterwards); a warm-up of two steps is excluded from the
-timing.
+Prints JSON: particles, steps, particle-steps/s, mean correction sweeps per step,
+particle-sweeps/s (liquid particles x sweeps per second: the correction's cost per unit of work,
+which is what must stay flat as N grows — these first steps of a column at rest are the
+hydrostatic problem, whose sweeps grow with the column's height in particles, so
+particle-steps/s alone falls with N), wall seconds per simulated second, the threads, and the
+process's peak resident memory (the whole process, interpreter and compiled kernels included)
+per particle, wall particles counted.  The first call compiles the kernels (cached afterwards);
+the warm-up steps are excluded from the timing.
 """
 
 from __future__ import annotations
@@ -16,6 +20,8 @@ import json
 import resource
 import time
 
+import numba
+
 import shizuku
 from shizuku.run import Simulation
 
@@ -24,6 +30,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--particles", type=int, default=50000, help="liquid particles (approximate)")
     ap.add_argument("--steps", type=int, default=20, help="timed steps")
+    ap.add_argument("--warmup", type=int, default=2, help="untimed steps before them")
     args = ap.parse_args()
     base = shizuku.load_case("dam-break")
     b = base.body[0]
@@ -33,7 +40,7 @@ def main() -> None:
     sim = Simulation(cfg, None)
     sim.initialise()
     sim.next_output = 1e9
-    for _ in range(2):
+    for _ in range(args.warmup):
         sim.do_step(1e9)
     t_sim0, sweeps0 = sim.t, sim.stats["sweeps_total"]
     t0 = time.perf_counter()
@@ -41,11 +48,13 @@ def main() -> None:
         sim.do_step(1e9)
     wall = time.perf_counter() - t0
     n = int((sim.state.phase == 0).sum())
+    sweeps = (sim.stats["sweeps_total"] - sweeps0) / args.steps
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024   # ru_maxrss is in KiB on Linux
     print(json.dumps({
         "case": "dam-break", "dx": dx, "particles": n, "wall_particles": int(sim.state.n - n), "steps": args.steps,
         "particle_steps_per_s": n * args.steps / wall,
-        "iterations_mean": (sim.stats["sweeps_total"] - sweeps0) / args.steps,
+        "iterations_mean": sweeps, "particle_sweeps_per_s": n * sweeps * args.steps / wall,
+        "threads": numba.get_num_threads(),
         "wall_seconds_per_simulated_second": wall / (sim.t - t_sim0),
         "simulated_time": sim.t - t_sim0, "wall_time_s": wall,
         "peak_rss_mb": peak / 2**20, "peak_rss_bytes_per_particle": peak / sim.state.n,
