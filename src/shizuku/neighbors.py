@@ -93,16 +93,47 @@ def _axis_gap(xk, lo, edge, c, d):
     return 0.0
 
 
+@njit(inline="always", fastmath=True, cache=True)
+def _scan(x, i, j0, j1, bx0, bx1, bx2, r2, out, pos, end, cnt, stride, write):
+    """Test the candidates j0 <= j < j1 against particle i (see :func:`_pairs`); returns the
+    advanced (pos, cnt)."""
+    for j in range(j0, j1):
+        d0 = x[i, 0] - x[j, 0]
+        d1 = x[i, 1] - x[j, 1]
+        d2 = x[i, 2] - x[j, 2]
+        if bx0 > 0.0:
+            d0 -= bx0 * np.rint(d0 / bx0)
+        if bx1 > 0.0:
+            d1 -= bx1 * np.rint(d1 / bx1)
+        if bx2 > 0.0:
+            d2 -= bx2 * np.rint(d2 / bx2)
+        ok = 1 if (d0 * d0 + d1 * d1 + d2 * d2 < r2 and j != i) else 0
+        if stride > 0:
+            if pos < end:      # the slot after the last neighbour is scratch
+                out[pos] = j
+            pos += ok
+        elif write and ok == 1:
+            out[pos] = j
+            pos += 1
+        cnt += ok
+    return pos, cnt
+
+
 @njit(parallel=True, fastmath=True, cache=True)
 def _pairs(x, need, cell_start, ncell, reach, lo, inv_cell, periodic, box, r2, counts, out, offsets, stride, write):
     """Count the neighbours of the particles ``need`` (an index list, so that the threads share the
     work even where they are a small contiguous part of x) into ``counts`` and, with ``write``,
     store them: at ``out[offsets[i]:]`` (CSR, stride = 0) or, stride > 0, at ``out[ii * stride:]``
     up to ``stride`` of them (the counts stay exact, so an overflow is seen by the caller).  Cells
-    are ``1 / reach`` of the list radius along each axis; a cell of the (2 reach + 1)^3 stencil
-    whose box lies farther than the radius from the particle is skipped before its particles are
-    read.  In the buffered mode every candidate is stored and the position advances only for a
-    neighbour (no unpredictable branch), and the periods are read into scalars once (read from
+    are ``1 / reach`` of the list radius along each axis; a column (x, y) of the (2 reach + 1)^3
+    stencil whose box lies farther than the radius from the particle is skipped before its
+    particles are read, and the 2 reach + 1 cells of a column, consecutive in the cell order, are
+    read as one run of particles (cell by cell, each tested against the radius, only where the
+    column wraps through a periodic z face).  The candidates come in the same order either way, so
+    the lists are the same: 125 -> 25 runs per particle with half cells, 7.4 -> 5.6 ms on the
+    collision's 8448 particles (2 threads; cutting each run to the cells within reach of the
+    particle along z: 6.1 ms).  In the buffered mode every candidate is stored and the position advances only for
+    a neighbour (no unpredictable branch), and the periods are read into scalars once (read from
     ``box`` in the loop they were not hoisted past its stores): 19.8 -> 12.1 ms for the film's
     16,383 liquid particles at t = 0.25 s, the same lists."""
     bx0 = box[0]
@@ -117,6 +148,12 @@ def _pairs(x, need, cell_start, ncell, reach, lo, inv_cell, periodic, box, r2, c
         e0 = 1.0 / inv_cell[0]
         e1 = 1.0 / inv_cell[1]
         e2 = 1.0 / inv_cell[2]
+        # the z range of the stencil: one run of cells unless it wraps through a periodic face
+        zlo = c2 - reach[2]
+        zhi = c2 + reach[2]
+        wraps = periodic[2] and (zlo < 0 or zhi >= ncell[2])
+        zlo = max(zlo, 0)
+        zhi = min(zhi, ncell[2] - 1)
         cnt = 0
         pos = ii * stride if stride > 0 else (offsets[i] if write else 0)
         end = pos + stride if stride > 0 else pos + (1 << 62)
@@ -142,36 +179,18 @@ def _pairs(x, need, cell_start, ncell, reach, lo, inv_cell, periodic, box, r2, c
                 gab2 = ga2 + (gb * gb if gb > 0.0 else 0.0)
                 if gab2 >= r2:
                     continue
+                col = (a * ncell[1] + b) * ncell[2]
+                if not wraps:
+                    pos, cnt = _scan(x, i, cell_start[col + zlo], cell_start[col + zhi + 1], bx0, bx1, bx2, r2,
+                                     out, pos, end, cnt, stride, write)
+                    continue
                 for dc in range(-reach[2], reach[2] + 1):
-                    c = c2 + dc
-                    if c < 0 or c >= ncell[2]:
-                        if periodic[2]:
-                            c %= ncell[2]
-                        else:
-                            continue
+                    c = (c2 + dc) % ncell[2]
                     gc = _axis_gap(x[i, 2], lo[2], e2, c2, dc)
                     if gab2 + (gc * gc if gc > 0.0 else 0.0) >= r2:
                         continue
-                    cell = (a * ncell[1] + b) * ncell[2] + c
-                    for j in range(cell_start[cell], cell_start[cell + 1]):
-                        d0 = x[i, 0] - x[j, 0]
-                        d1 = x[i, 1] - x[j, 1]
-                        d2 = x[i, 2] - x[j, 2]
-                        if bx0 > 0.0:
-                            d0 -= bx0 * np.rint(d0 / bx0)
-                        if bx1 > 0.0:
-                            d1 -= bx1 * np.rint(d1 / bx1)
-                        if bx2 > 0.0:
-                            d2 -= bx2 * np.rint(d2 / bx2)
-                        ok = 1 if (d0 * d0 + d1 * d1 + d2 * d2 < r2 and j != i) else 0
-                        if stride > 0:
-                            if pos < end:      # the slot after the last neighbour is scratch
-                                out[pos] = j
-                            pos += ok
-                        elif write and ok == 1:
-                            out[pos] = j
-                            pos += 1
-                        cnt += ok
+                    pos, cnt = _scan(x, i, cell_start[col + c], cell_start[col + c + 1], bx0, bx1, bx2, r2,
+                                     out, pos, end, cnt, stride, write)
         counts[i] = cnt
 
 
