@@ -55,14 +55,12 @@ def ensure_peers() -> Path:
 
 # -- the three programs, each printing one JSON line -----------------------------------------------
 
-SHIZUKU = r'''
+SHIZUKU_RUN = r'''
 import json, sys, time
 import numpy as np
 import shizuku
 from shizuku.run import Simulation
-dx, T = float(sys.argv[1]), float(sys.argv[2])
-cfg = shizuku.load_case("dam-break", overrides={"numerics.dx": dx, "fluid.viscosity": %(mu)r,
-                                               "body.0.hi": list(%(column)r), "wall.0.hi": list(%(box)r)})
+%(setup)s
 sim = Simulation(cfg, None)
 sim.initialise()
 sim.next_output = 1e9
@@ -74,12 +72,26 @@ while sim.t < T * (1 - 1e-12):
 wall = time.perf_counter() - w0
 s = sim.state
 liq = s.phase == 0
-err = np.maximum(s.rho[liq] / 1000.0 - 1.0, 0.0)   # compression (free-surface deficit is no error)
-%(front)s
+%(helpers)s
 print(json.dumps({"particles": int(liq.sum()), "steps": sim.step - s0, "wall": wall, "sim_time": sim.t - t0,
-                  "density_error_max": float(np.max(np.abs(err))), "density_error_mean": float(np.mean(np.abs(err))),
-                  **front(s.x[liq]),
+                  **measure(s, liq, cfg),
                   "sweeps_mean": (sim.stats["sweeps_total"] - sw0) / max(sim.step - s0, 1)}))
+'''
+"""shizuku driver: ``setup`` defines T and cfg, ``helpers`` measure(state, liquid mask, cfg) -> dict."""
+
+SHIZUKU_DAM_SETUP = r'''
+dx, T = float(sys.argv[1]), float(sys.argv[2])
+cfg = shizuku.load_case("dam-break", overrides={"numerics.dx": dx, "fluid.viscosity": %(mu)r,
+                                               "body.0.hi": list(%(column)r), "wall.0.hi": list(%(box)r)})
+'''
+
+SHIZUKU_DAM = r'''
+%(front)s
+
+def measure(s, liq, cfg):
+    err = np.maximum(s.rho[liq] / 1000.0 - 1.0, 0.0)   # compression (free-surface deficit is no error)
+    return {"density_error_max": float(np.max(np.abs(err))), "density_error_mean": float(np.mean(np.abs(err))),
+            **front(s.x[liq])}
 '''
 
 PYSPH = r'''
@@ -150,16 +162,16 @@ err = np.maximum(f.rho / rho0 - 1.0, 0.0)   # compression (free-surface deficit 
                   **front(np.column_stack([f.x, f.y, f.z]))}))
 '''
 
-SPLISH = r'''
+SPLISH_RUN = r'''
 import json, os, sys, time
 import numpy as np
 import pysplishsplash as sph
 dx, T, scene = float(sys.argv[1]), float(sys.argv[2]), sys.argv[3]
-st = {"n": 0, "w0": None, "s0": 0.0, "out": None}
+st = {"n": 0, "w0": None, "s0": 0.0}
 base = sph.Exec.SimulatorBase()
 base.init(useGui=False, outputDir=os.path.dirname(scene), sceneFile=scene)
 
-%(front)s
+%(helpers)s
 
 def cb():
     """After every step: the first one (boundary set-up) is not timed; the last one is measured."""
@@ -172,17 +184,25 @@ def cb():
         wall = time.perf_counter() - st["w0"]
         fm = sph.Simulation.getCurrent().getFluidModel(0)
         n = fm.numActiveParticles()
-        rho = np.array([fm.getDensity(i) for i in range(n)])
-        err = np.maximum(rho / fm.getDensity0() - 1.0, 0.0)   # compression
-        pos = np.array([fm.getPosition(i) for i in range(n)])[:, [0, 2, 1]]   # its y is up
-        st["out"] = {"particles": int(n), "steps": st["n"], "wall": wall, "sim_time": float(tm.getTime() - st["s0"]),
-                     "density_error_max": float(np.max(np.abs(err))), "density_error_mean": float(np.mean(np.abs(err))),
-                     **front(pos)}
-        print(json.dumps(st["out"]), flush=True)
+        pos = np.array([fm.getPosition(i) for i in range(n)])[:, [0, 2, 1]]   # its y is up: our z
+        print(json.dumps({"particles": int(n), "steps": st["n"], "wall": wall, "sim_time": float(tm.getTime() - st["s0"]),
+                          **measure(fm, n, pos)}), flush=True)
 
 base.setTimeStepCB(cb)
 base.run()
 '''
+"""SPlisHSPlasH driver: ``helpers`` defines measure(fm, n, pos) -> dict of the case's figures."""
+
+SPLISH_DAM = r'''
+%(front)s
+
+def measure(fm, n, pos):
+    rho = np.array([fm.getDensity(i) for i in range(n)])
+    err = np.maximum(rho / fm.getDensity0() - 1.0, 0.0)   # compression
+    return {"density_error_max": float(np.max(np.abs(err))), "density_error_mean": float(np.mean(np.abs(err))),
+            **front(pos)}
+'''
+
 
 
 FRONT = f'''
@@ -253,15 +273,51 @@ def run_one(code: str, py: str, args: list[str], threads: int, env_extra: dict, 
     return r
 
 
+def interleave(codes: dict, threads: list[int], repeats: int, cwd: Path, post=None) -> list[dict]:
+    """Run every code at every thread count, repeats times, interleaved (A B C A B C ...).
+
+    ``codes``: name -> (program text, or a function of the thread count giving it; python; its
+    arguments; extra environment).  ``post(r)`` adds derived figures to a successful run."""
+    results = []
+    for rep in range(repeats):
+        for th in threads:
+            for name, (code, py, argv, env) in codes.items():
+                r = run_one(code(th) if callable(code) else code, py, argv, th, env, cwd)
+                if post is not None and "error" not in r:
+                    post(r)
+                r.update(code=name, threads=th, repeat=rep)
+                print(json.dumps(r), flush=True)
+                results.append(r)
+    return results
+
+
+def best_runs(runs: list[dict], per_step: bool = False) -> dict:
+    """The fastest successful run per (code, threads): least wall time (per step with per_step)."""
+    best: dict = {}
+    for r in runs:
+        if "error" in r:
+            continue
+        k = (r["code"], r["threads"])
+        cost = r["wall"] / r["steps"] if per_step else r["wall"]
+        if k not in best or cost < best[k][0]:
+            best[k] = (cost, r)
+    return {k: r for k, (_, r) in best.items()}
+
+
+def common_arguments(ap: argparse.ArgumentParser, out_name: str) -> None:
+    """The options every comparison takes: threads, repeats, a subset of codes, the JSON file."""
+    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--only", nargs="+", default=None, help="subset of codes to run")
+    ap.add_argument("--out", type=Path, default=HERE / "results" / out_name)
+    ap.add_argument("--table-only", action="store_true", help="rewrite RESULTS.md from an existing --out JSON")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--dx", type=float, default=0.05, help="particle spacing [m] (0.05: 8000 fluid particles)")
     ap.add_argument("--end-time", type=float, default=0.4, help="simulated time [s] (before the far-wall impact)")
-    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
-    ap.add_argument("--repeats", type=int, default=2)
-    ap.add_argument("--only", nargs="+", default=None, help="subset of codes to run")
-    ap.add_argument("--out", type=Path, default=HERE / "results" / "compare.json")
-    ap.add_argument("--table-only", action="store_true", help="rewrite RESULTS.md from an existing --out JSON")
+    common_arguments(ap, "compare.json")
     args = ap.parse_args()
     if args.table_only:
         write_results(json.loads(args.out.read_text()))
@@ -272,23 +328,19 @@ def main() -> None:
     scene = splish_scene(args.dx, args.end_time, tmp)
     fmt = dict(box=BOX, column=COLUMN, rho0=RHO0, nu=NU, g=G)
     codes = {
-        "shizuku": (SHIZUKU % dict(fmt, mu=NU * RHO0, front=FRONT), sys.executable, [], {}),
+        "shizuku": (SHIZUKU_RUN % dict(setup=SHIZUKU_DAM_SETUP % dict(fmt, mu=NU * RHO0),
+                                       helpers=SHIZUKU_DAM % dict(front=FRONT)), sys.executable, [], {}),
         "pysph-wcsph": (None, py_peer, ["wcsph"], {}),
         "pysph-sisph": (None, py_peer, ["sisph"], {}),
-        "splishsplash-dfsph": (SPLISH % dict(front=FRONT), py_peer, [str(scene)], preload),
+        "splishsplash-dfsph": (SPLISH_RUN % dict(helpers=SPLISH_DAM % dict(front=FRONT)), py_peer, [str(scene)],
+                               preload),
     }
     if args.only:
         codes = {k: v for k, v in codes.items() if k in args.only}
-    results = []
-    for rep in range(args.repeats):
-        for threads in args.threads:
-            for name, (code, py, extra, env) in codes.items():
-                if code is None:
-                    code = PYSPH % dict(fmt, openmp=threads > 1, front=FRONT)
-                r = run_one(code, py, [str(args.dx), str(args.end_time), *extra], threads, env, tmp)
-                r.update(code=name, threads=threads, repeat=rep)
-                print(json.dumps(r), flush=True)
-                results.append(r)
+    pysph = lambda threads: PYSPH % dict(fmt, openmp=threads > 1, front=FRONT)
+    codes = {k: (pysph if c is None else c, py, [str(args.dx), str(args.end_time), *extra], env)
+             for k, (c, py, extra, env) in codes.items()}
+    results = interleave(codes, args.threads, args.repeats, tmp)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     summary = {"machine": machine(), "dx": args.dx, "end_time": args.end_time, "runs": results}
     args.out.write_text(json.dumps(summary, indent=1) + "\n")
@@ -330,32 +382,35 @@ def write_results(summary: dict) -> None:
     replace_section(HERE / "RESULTS.md", "## 3D dam break against PySPH and SPlisHSPlasH", body)
 
 
-def table(summary: dict) -> str:
-    """Markdown table: best of the repeats per code and thread count, with ratios to shizuku."""
-    best: dict = {}
-    for r in summary["runs"]:
-        if "error" in r:
-            continue
-        k = (r["code"], r["threads"])
-        if k not in best or r["wall"] < best[k]["wall"]:
-            best[k] = r
-    lines = [f"Machine: {summary['machine']}. Dam break, dx = {summary['dx']} m, end time {summary['end_time']} s; "
-             "best of the repeats; wall = time stepping only.", "",
-             "| code | threads | particles | steps | wall [s] | particle-steps/s | wall s per simulated s | "
-             "shizuku's wall/sim-s ÷ this | compression max / mean | front [m] | escaped |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+def render_table(summary: dict, best: dict, title: str, columns: list[str], ratio_key: str, row) -> str:
+    """A Markdown table of the best runs, by thread count then code: ``title`` above it, the columns
+    code, threads, then ``columns``; ``row(r, ratio)`` gives a run's cells after those two, ratio
+    being shizuku's ``ratio_key`` divided by the run's (at the same thread count).  Failed runs
+    are listed below the table."""
+    lines = [title, "", "| " + " | ".join(["code", "threads", *columns]) + " |",
+             "|" + "---|" * (len(columns) + 2)]
     for (code, th), r in sorted(best.items(), key=lambda kv: (kv[0][1], kv[0][0])):
         ref = best.get(("shizuku", th))
-        ratio = f"{ref['wall_per_simulated_s'] / r['wall_per_simulated_s']:.2f}" if ref else "-"
-        lines.append(f"| {code} | {th} | {r['particles']} | {r['steps']} | {r['wall']:.2f} | "
-                     f"{r['particle_steps_per_s']:.3g} | {r['wall_per_simulated_s']:.3g} | {ratio} | "
-                     f"{100 * r['density_error_max']:.2f} % / {100 * r['density_error_mean']:.3f} % | {r['front']:.4f} | "
-                     f"{r.get('escaped', 0)} |")
-    failed = [r for r in summary["runs"] if "error" in r]
-    for r in failed:
-        lines.append(f"\n{r['code']} (threads {r['threads']}) failed: `{r['error'][-300:].strip()}`")
+        ratio = f"{ref[ratio_key] / r[ratio_key]:.2f}" if ref else "-"
+        lines.append(f"| {code} | {th} | " + " | ".join(row(r, ratio)) + " |")
+    for r in summary["runs"]:
+        if "error" in r:
+            lines.append(f"\n{r['code']} (threads {r['threads']}) failed: `{r['error'][-300:].strip()}`")
     return "\n".join(lines)
 
+
+def table(summary: dict) -> str:
+    """Markdown table: best of the repeats per code and thread count, with ratios to shizuku."""
+    return render_table(
+        summary, best_runs(summary["runs"]),
+        f"Machine: {summary['machine']}. Dam break, dx = {summary['dx']} m, end time {summary['end_time']} s; "
+        "best of the repeats; wall = time stepping only.",
+        ["particles", "steps", "wall [s]", "particle-steps/s", "wall s per simulated s", "shizuku's wall/sim-s ÷ this",
+         "compression max / mean", "front [m]", "escaped"], "wall_per_simulated_s",
+        lambda r, ratio: [f"{r['particles']}", f"{r['steps']}", f"{r['wall']:.2f}", f"{r['particle_steps_per_s']:.3g}",
+                          f"{r['wall_per_simulated_s']:.3g}", ratio,
+                          f"{100 * r['density_error_max']:.2f} % / {100 * r['density_error_mean']:.3f} %",
+                          f"{r['front']:.4f}", f"{r.get('escaped', 0)}"])
 
 if __name__ == "__main__":
     main()

@@ -44,7 +44,8 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from compare import PRELOAD, ensure_peers, machine, replace_section, run_one  # noqa: E402
+from compare import (PRELOAD, SHIZUKU_RUN, SPLISH_RUN, best_runs, common_arguments,  # noqa: E402
+                     ensure_peers, interleave, machine, render_table, replace_section)
 
 CASE = "droplet-collision"
 SECTION = "## Droplet collision with surface tension against SPlisHSPlasH and PySPH"
@@ -77,58 +78,21 @@ def shape(x, dx):
     return {"length_x": float(ext[0]), "width_yz": float(0.5 * (ext[1] + ext[2]))}
 '''
 
-SHIZUKU = r'''
-import json, sys, time
-import numpy as np
-import shizuku
-from shizuku.run import Simulation
-T = float(sys.argv[1])
-cfg = shizuku.load_case("%(case)s")
-sim = Simulation(cfg, None)
-sim.initialise()
-sim.next_output = 1e9
-sim.do_step(T)                     # compile / warm the caches: not timed
-t0, s0, sw0 = sim.t, sim.step, sim.stats["sweeps_total"]
-w0 = time.perf_counter()
-while sim.t < T * (1 - 1e-12):
-    sim.do_step(T)
-wall = time.perf_counter() - w0
-s = sim.state
-liq = s.phase == 0
-%(shape)s
-print(json.dumps({"particles": int(liq.sum()), "drop_particles": int(liq.sum()), "steps": sim.step - s0,
-                  "wall": wall, "sim_time": sim.t - t0, **shape(s.x[liq], cfg.numerics.dx),
-                  "sweeps_mean": (sim.stats["sweeps_total"] - sw0) / max(sim.step - s0, 1)}))
-'''
-
-SPLISH = r'''
-import json, os, sys, time
-import numpy as np
-import pysplishsplash as sph
-T, scene, dx = float(sys.argv[1]), sys.argv[2], float(sys.argv[3])
-st = {"n": 0, "w0": None, "s0": 0.0}
-base = sph.Exec.SimulatorBase()
-base.init(useGui=False, outputDir=os.path.dirname(scene), sceneFile=scene)
+SHIZUKU_DROPS = r'''
 %(shape)s
 
-def cb():
-    """After every step: the first one is not timed; the last one is measured."""
-    tm = sph.TimeManager.getCurrent()
-    if st["w0"] is None:
-        st["w0"], st["s0"] = time.perf_counter(), tm.getTime()
-        return
-    st["n"] += 1
-    if tm.getTime() >= T * (1 - 1e-6):
-        wall = time.perf_counter() - st["w0"]
-        fm = sph.Simulation.getCurrent().getFluidModel(0)
-        n = fm.numActiveParticles()
-        x = np.array([fm.getPosition(i) for i in range(n)])[:, [0, 2, 1]]   # its y is our z
-        print(json.dumps({"particles": int(n), "drop_particles": int(n), "steps": st["n"], "wall": wall,
-                          "sim_time": float(tm.getTime() - st["s0"]), **shape(x, dx)}), flush=True)
-
-base.setTimeStepCB(cb)
-base.run()
+def measure(s, liq, cfg):
+    return {"drop_particles": int(liq.sum()), **shape(s.x[liq], cfg.numerics.dx)}
 '''
+"""The shizuku driver's figures (compare.SHIZUKU_RUN) for the drops."""
+
+SPLISH_DROPS = r'''
+%(shape)s
+
+def measure(fm, n, pos):
+    return {"drop_particles": int(n), **shape(pos, dx)}
+'''
+"""The SPlisHSPlasH driver's figures (compare.SPLISH_RUN) for the drops."""
 
 PYSPH = r'''
 import json, sys, time
@@ -253,14 +217,10 @@ def splish_scene(case: dict, end_time: float, where: Path, method: str) -> Path:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--end-time", type=float, default=0.1, help="simulated time [s] (the drops touch at 0.05 s)")
-    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
-    ap.add_argument("--repeats", type=int, default=2)
+    common_arguments(ap, "compare_droplets.json")
     ap.add_argument("--pysph-steps", type=int, default=8, help="steps timed in PySPH (weakly compressible: small dt)")
-    ap.add_argument("--only", nargs="+", default=None, help="subset of codes to run")
     ap.add_argument("--zr2020", action="store_true",
                     help="also run SPlisHSPlasH with Zorilla-Ritter 2020 (~6 min a run here; its drops blew up)")
-    ap.add_argument("--out", type=Path, default=HERE / "results" / "compare_droplets.json")
-    ap.add_argument("--table-only", action="store_true", help="rewrite RESULTS.md from an existing --out JSON")
     args = ap.parse_args()
     if args.table_only:
         write_results(json.loads(args.out.read_text()))
@@ -270,31 +230,26 @@ def main() -> None:
     case = case_lattice(tmp)
     preload = {"LD_PRELOAD": PRELOAD} if Path(PRELOAD).exists() else {}
     T = str(args.end_time)
+    splish = SPLISH_RUN % dict(helpers=SPLISH_DROPS % dict(shape=SHAPE))
+    dx = str(case["dx"])
     codes = {
-        "shizuku": (SHIZUKU % dict(case=CASE, shape=SHAPE), sys.executable, [T], {}),
-        "splishsplash-akinci2013": (SPLISH % dict(shape=SHAPE), py_peer,
-                                    [T, str(splish_scene(case, args.end_time, tmp, "akinci2013")), str(case["dx"])],
+        "shizuku": (SHIZUKU_RUN % dict(setup=f"T = float(sys.argv[1])\ncfg = shizuku.load_case({CASE!r})",
+                                       helpers=SHIZUKU_DROPS % dict(shape=SHAPE)), sys.executable, [T], {}),
+        "splishsplash-akinci2013": (splish, py_peer, [dx, T, str(splish_scene(case, args.end_time, tmp, "akinci2013"))],
                                     preload),
-        "splishsplash-zr2020": (SPLISH % dict(shape=SHAPE), py_peer,
-                                [T, str(splish_scene(case, args.end_time, tmp, "zr2020")), str(case["dx"])], preload),
-        "pysph-morris": (None, py_peer, [T, str(tmp / "drops.npz"), str(args.pysph_steps)], {}),
+        "splishsplash-zr2020": (splish, py_peer, [dx, T, str(splish_scene(case, args.end_time, tmp, "zr2020"))], preload),
+        "pysph-morris": (lambda threads: PYSPH % dict(case, openmp=threads > 1, shape=SHAPE), py_peer,
+                         [T, str(tmp / "drops.npz"), str(args.pysph_steps)], {}),
     }
     if args.only:
         codes = {k: v for k, v in codes.items() if k in args.only}
     elif not args.zr2020:
         del codes["splishsplash-zr2020"]
-    results = []
-    for rep in range(args.repeats):
-        for threads in args.threads:
-            for name, (code, py, extra, env) in codes.items():
-                if code is None:
-                    code = PYSPH % dict(case, openmp=threads > 1, shape=SHAPE)
-                r = run_one(code, py, extra, threads, env, tmp)
-                if "error" not in r:
-                    r["drop_particle_steps_per_s"] = r["drop_particles"] * r["steps"] / r["wall"]
-                r.update(code=name, threads=threads, repeat=rep)
-                print(json.dumps(r), flush=True)
-                results.append(r)
+
+    def post(r):
+        r["drop_particle_steps_per_s"] = r["drop_particles"] * r["steps"] / r["wall"]
+
+    results = interleave(codes, args.threads, args.repeats, tmp, post)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     summary = {"machine": machine(), "end_time": args.end_time, "case": case, "runs": results}
     args.out.write_text(json.dumps(summary, indent=1) + "\n")
@@ -303,30 +258,19 @@ def main() -> None:
 
 def table(summary: dict) -> str:
     """Markdown table: best of the repeats per code and thread count, with ratios to shizuku."""
-    best: dict = {}
-    for r in summary["runs"]:
-        if "error" in r:
-            continue
-        k = (r["code"], r["threads"])
-        if k not in best or r["wall"] / r["steps"] < best[k]["wall"] / best[k]["steps"]:
-            best[k] = r
     c = summary["case"]
-    lines = [f"Machine: {summary['machine']}. Droplet collision ({c['n']} drop particles, dx = {c['dx']} m), "
-             f"simulated to {summary['end_time']} s (PySPH: its first timed steps); best of the repeats; "
-             "wall = time stepping only.", "",
-             "| code | threads | particles (drops) | steps | wall [s] | particle-steps/s | drop particle-steps/s | "
-             "shizuku's ÷ this (drop p-steps/s) | wall s per simulated s | length x / width [mm] |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
-    for (code, th), r in sorted(best.items(), key=lambda kv: (kv[0][1], kv[0][0])):
-        ref = best.get(("shizuku", th))
-        ratio = f"{ref['drop_particle_steps_per_s'] / r['drop_particle_steps_per_s']:.2f}" if ref else "-"
-        lines.append(f"| {code} | {th} | {r['particles']} ({r['drop_particles']}) | {r['steps']} | {r['wall']:.2f} | "
-                     f"{r['particle_steps_per_s']:.3g} | {r['drop_particle_steps_per_s']:.3g} | {ratio} | "
-                     f"{r['wall_per_simulated_s']:.3g} | {1e3 * r['length_x']:.3f} / {1e3 * r['width_yz']:.3f} |")
-    for r in summary["runs"]:
-        if "error" in r:
-            lines.append(f"\n{r['code']} (threads {r['threads']}) failed: `{r['error'][-300:].strip()}`")
-    return "\n".join(lines)
+    return render_table(
+        summary, best_runs(summary["runs"], per_step=True),
+        f"Machine: {summary['machine']}. Droplet collision ({c['n']} drop particles, dx = {c['dx']} m), "
+        f"simulated to {summary['end_time']} s (PySPH: its first timed steps); best of the repeats; "
+        "wall = time stepping only.",
+        ["particles (drops)", "steps", "wall [s]", "particle-steps/s", "drop particle-steps/s",
+         "shizuku's ÷ this (drop p-steps/s)", "wall s per simulated s", "length x / width [mm]"],
+        "drop_particle_steps_per_s",
+        lambda r, ratio: [f"{r['particles']} ({r['drop_particles']})", f"{r['steps']}", f"{r['wall']:.2f}",
+                          f"{r['particle_steps_per_s']:.3g}", f"{r['drop_particle_steps_per_s']:.3g}", ratio,
+                          f"{r['wall_per_simulated_s']:.3g}",
+                          f"{1e3 * r['length_x']:.3f} / {1e3 * r['width_yz']:.3f}"])
 
 
 def write_results(summary: dict) -> None:
