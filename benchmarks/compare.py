@@ -204,7 +204,6 @@ def measure(fm, n, pos):
 '''
 
 
-
 FRONT = f'''
 def front(x):
     """Front = largest x of the fluid inside the box; particles more than dx/2 outside it (through
@@ -327,19 +326,18 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="shizuku-compare-"))
     scene = splish_scene(args.dx, args.end_time, tmp)
     fmt = dict(box=BOX, column=COLUMN, rho0=RHO0, nu=NU, g=G)
+    pysph = lambda threads: PYSPH % dict(fmt, openmp=threads > 1, front=FRONT)   # noqa: E731
+    common = [str(args.dx), str(args.end_time)]      # every program's first two arguments
     codes = {
         "shizuku": (SHIZUKU_RUN % dict(setup=SHIZUKU_DAM_SETUP % dict(fmt, mu=NU * RHO0),
-                                       helpers=SHIZUKU_DAM % dict(front=FRONT)), sys.executable, [], {}),
-        "pysph-wcsph": (None, py_peer, ["wcsph"], {}),
-        "pysph-sisph": (None, py_peer, ["sisph"], {}),
-        "splishsplash-dfsph": (SPLISH_RUN % dict(helpers=SPLISH_DAM % dict(front=FRONT)), py_peer, [str(scene)],
-                               preload),
+                                       helpers=SHIZUKU_DAM % dict(front=FRONT)), sys.executable, common, {}),
+        "pysph-wcsph": (pysph, py_peer, [*common, "wcsph"], {}),
+        "pysph-sisph": (pysph, py_peer, [*common, "sisph"], {}),
+        "splishsplash-dfsph": (SPLISH_RUN % dict(helpers=SPLISH_DAM % dict(front=FRONT)), py_peer,
+                               [*common, str(scene)], preload),
     }
     if args.only:
         codes = {k: v for k, v in codes.items() if k in args.only}
-    pysph = lambda threads: PYSPH % dict(fmt, openmp=threads > 1, front=FRONT)
-    codes = {k: (pysph if c is None else c, py, [str(args.dx), str(args.end_time), *extra], env)
-             for k, (c, py, extra, env) in codes.items()}
     results = interleave(codes, args.threads, args.repeats, tmp)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     summary = {"machine": machine(), "dx": args.dx, "end_time": args.end_time, "runs": results}
@@ -411,6 +409,7 @@ def table(summary: dict) -> str:
                           f"{r['wall_per_simulated_s']:.3g}", ratio,
                           f"{100 * r['density_error_max']:.2f} % / {100 * r['density_error_mean']:.3f} %",
                           f"{r['front']:.4f}", f"{r.get('escaped', 0)}"])
+
 
 if __name__ == "__main__":
     main()

@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import tempfile
 from pathlib import Path
@@ -54,7 +53,7 @@ SECTION = "## Droplet collision with surface tension against SPlisHSPlasH and Py
 def case_lattice(work: Path) -> dict:
     """The case's two drops (positions, velocities, tags) from shizuku, saved for the peers."""
     import shizuku
-    from shizuku import geometry
+    from shizuku import geometry, timestep
     from shizuku.state import LIQUID
     from shizuku.run import make_params
 
@@ -64,7 +63,8 @@ def case_lattice(work: Path) -> dict:
     par = make_params(cfg)
     gamma = cfg.surface_tension.coefficient
     rho = cfg.fluid.density
-    dt_cap = cfg.time.capillary_number * math.sqrt(rho * par.h ** 3 / (2 * math.pi * gamma))
+    # the case's capillary limit at its initial state (timestep.limits, as the run computes it)
+    dt_cap = timestep.limits(cfg, par.h, 0.0, s.mu[liq], s.rho[liq], 0.0, gamma)["capillary"]
     np.savez(work / "drops.npz", x=s.x[liq], v=s.v[liq], tag=s.tag[liq])
     return {"dx": cfg.numerics.dx, "h": par.h, "gamma": gamma, "rho": rho, "mu": cfg.fluid.viscosity,
             "dt_capillary": dt_cap, "n": int(liq.sum()), "radius": cfg.body[0].radius,

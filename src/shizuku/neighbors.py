@@ -130,12 +130,12 @@ def _pairs(x, need, cell_start, ncell, reach, lo, inv_cell, periodic, box, r2, c
     particles are read, and the 2 reach + 1 cells of a column, consecutive in the cell order, are
     read as one run of particles (cell by cell, each tested against the radius, only where the
     column wraps through a periodic z face).  The candidates come in the same order either way, so
-    the lists are the same: 125 -> 25 runs per particle with half cells, 7.4 -> 5.6 ms on the
+    the lists are the same: 125 -> 25 runs per particle with half cells, 7.3 -> 5.5 ms on the
     collision's 8448 particles (2 threads; cutting each run to the cells within reach of the
-    particle along z: 6.1 ms).  In the buffered mode every candidate is stored and the position advances only for
-    a neighbour (no unpredictable branch), and the periods are read into scalars once (read from
-    ``box`` in the loop they were not hoisted past its stores): 19.8 -> 12.1 ms for the film's
-    16,383 liquid particles at t = 0.25 s, the same lists."""
+    particle along z: 6.1 ms).  In the buffered mode every candidate is stored and the position
+    advances only for a neighbour (no unpredictable branch), and the periods are read into
+    scalars once (read from ``box`` in the loop they were not hoisted past its stores): 19.8 ->
+    12.1 ms for the film's 16,383 liquid particles at t = 0.25 s, the same lists."""
     bx0 = box[0]
     bx1 = box[1]
     bx2 = box[2]
