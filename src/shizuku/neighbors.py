@@ -249,16 +249,23 @@ def _grid(x, radius, domain_lo, domain_hi, periodic, r, bounds=None):
     return lo, inv, nc
 
 
+# half-radius cells are used up to this many cells whatever the particle count: the surface
+# particles' fit lists of the collided drop (2796 particles in 17 x 13 x 13 half cells) were built
+# in whole cells, 1.53 ms, against 1.32 ms so (the same neighbour sets; best of 15)
+HALF_CELLS_FLOOR = 1 << 16
+
+
 def make_grid(x: np.ndarray, radius: float, domain_lo, domain_hi, periodic) -> Grid:
     """The cell grid of the particles ``x``: cells of half the list radius (a 5^3 stencil, pruned
-    by distance) where they number no more than the particles, else of the list radius (3^3).
+    by distance) where they number no more than the particles (or HALF_CELLS_FLOOR), else of the
+    list radius (3^3).
     Half-radius cells cut the pair search by ~8 % on a compact drop (collision, 12.4 against
     13.5 ms per build); over a large, sparsely filled box (the film's 586,000 wall particles in a
     domain of 20 M such cells) the counting sort over the cells would cost more than it saves."""
     r = 2
     bounds = _bounds(x) if x.shape[0] else None
     lo, inv, nc = _grid(x, radius, domain_lo, domain_hi, periodic, r, bounds)
-    if float(np.prod(nc.astype(float))) > max(x.shape[0], 1):
+    if float(np.prod(nc.astype(float))) > max(x.shape[0], HALF_CELLS_FLOOR):
         try:
             lo, inv, nc = _grid(x, radius, domain_lo, domain_hi, periodic, 1, bounds)
             r = 1
