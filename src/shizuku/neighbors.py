@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -452,43 +453,69 @@ def _component_roots(x, radius):
     return _flatten(parent)
 
 
-@njit(parallel=True, fastmath=True, cache=True)
-def _close_entries(x, start, nbr, idx, sel, r2, box, close):
-    """close[k] = 1 for the list entries k = (a, b) of the rows a in ``idx`` (all ``sel``) with
-    b > a, b ``sel`` and |r_ab|^2 < r2, else 0; the entries of other rows are not written."""
-    for i in prange(idx.shape[0]):
+@njit(cache=True)
+def _join_rows(x, start, nbr, sel, r2, box, parent, idx, lo, hi, bmax, cross):
+    """Union-find over the rows idx[lo:hi]: a is joined to each neighbour b > a with ``sel``
+    closer than sqrt(r2), the distance being tested only where b's parent is not a's root already
+    (in one drop, most pairs).  Neighbours past ``bmax`` are left out and their rows flagged in
+    ``cross`` (1), so that the rows of disjoint index ranges can be joined at once
+    (:func:`list_component_roots`)."""
+    for i in range(lo, hi):
         a = idx[i]
+        ra = _find(parent, a)
+        c = 0
         for k in range(start[a], start[a + 1]):
             b = nbr[k]
-            c = 0
-            if b > a and sel[b]:
-                dx, dy, dz = pair_vector(x, x, a, b, box)
-                if dx * dx + dy * dy + dz * dz < r2:
-                    c = 1
-            close[k] = c
+            if b <= a or not sel[b]:
+                continue
+            if b > bmax:
+                c = 1
+                continue
+            if parent[b] == ra:
+                continue
+            dx, dy, dz = pair_vector(x, x, a, b, box)
+            if dx * dx + dy * dy + dz * dz < r2:
+                ra = _link(parent, ra, _find(parent, b))
+        cross[i] = c
+
+
+@njit(parallel=True, cache=True)
+def _join_chunks(x, start, nbr, sel, r2, box, parent, idx, chunks, cross):
+    """:func:`_join_rows` over ``chunks`` consecutive ranges of idx at once: a chunk's rows are
+    joined only to neighbours within its own index range (b > a, and links keep the lower root),
+    so no two chunks touch the same parent entries."""
+    m = idx.shape[0]
+    for c in prange(chunks):
+        lo = c * m // chunks
+        hi = (c + 1) * m // chunks
+        if hi > lo:
+            _join_rows(x, start, nbr, sel, r2, box, parent, idx, lo, hi, idx[hi - 1], cross)
+
+
+def list_component_roots(x, start, nbr, sel, radius, box, chunks=None):
+    """Root index of each particle's cluster (its lowest index), particles with ``sel`` being
+    joined when closer than ``radius`` (<= the list radius), from the neighbour lists (minimum
+    image); particles without ``sel`` are their own root.  The rows are joined in ``chunks``
+    (None: one per thread) index ranges in parallel (the pairs within a range), then the rows with a pair across ranges
+    serially; as each link keeps the lower root, the roots do not depend on the chunks.  Only the
+    rows of ``sel`` are walked: in the film they are 16,000 of 600,000.  On the collision's 8448
+    particles (2 threads, best of 10): 3.86 ms with a parallel pass marking the close entries
+    before a serial union-find; so, the distance tested only for pairs not joined already."""
+    return _component_roots_of_lists(x, start, nbr, sel, float(radius), box,
+                                     numba.get_num_threads() if chunks is None else int(chunks))
 
 
 @njit(cache=True)
-def list_component_roots(x, start, nbr, sel, radius, box):
-    """Root index of each particle's cluster, particles with ``sel`` being joined when closer
-    than ``radius`` (<= the list radius), from the neighbour lists (minimum image); particles
-    without ``sel`` are their own root.  The distance tests run in parallel, the union-find after
-    them serially (a's root is kept while its list is walked: one find per pair, none where the
-    neighbour's parent is that root already: in one drop, most pairs; 5.7 -> 3.6 ms on the
-    collision's 8448 particles).  Only the rows of ``sel`` are walked: in the film they are
-    16,000 of 600,000."""
+def _component_roots_of_lists(x, start, nbr, sel, radius, box, chunks):
     n = x.shape[0]
     idx = np.flatnonzero(sel)
     parent = np.arange(n)
-    close = np.empty(nbr.shape[0], np.uint8)
-    _close_entries(x, start, nbr, idx, sel, radius * radius, box, close)
+    r2 = radius * radius
+    cross = np.zeros(idx.shape[0], np.uint8)
+    _join_chunks(x, start, nbr, sel, r2, box, parent, idx, max(1, min(chunks, idx.shape[0])), cross)
     for i in range(idx.shape[0]):
-        a = idx[i]
-        ra = _find(parent, a)
-        for k in range(start[a], start[a + 1]):
-            if close[k] == 0 or parent[nbr[k]] == ra:   # (ra is a root: b is joined already)
-                continue
-            ra = _link(parent, ra, _find(parent, nbr[k]))
+        if cross[i]:   # (all its pairs now: nothing lies past n; its flag is cleared)
+            _join_rows(x, start, nbr, sel, r2, box, parent, idx, i, i + 1, n, cross)
     for i in range(idx.shape[0]):   # the others are their own roots
         parent[idx[i]] = _find(parent, idx[i])
     return parent

@@ -60,6 +60,17 @@ def test_list_components_equal_grid_components():
     pairs = set(zip(roots.tolist(), lab.tolist()))
     assert len(pairs) == len(set(roots.tolist())) == len(set(lab.tolist())) > 1
     assert all(roots[roots] == roots) and all(roots <= np.arange(len(xs)))
+    # each root is its cluster's lowest index, so the rows joined in any number of index ranges
+    # (in parallel, then the pairs across ranges) give the same roots
+    for chunks in (1, 2, 3, 7, 64, 10_000):
+        assert np.array_equal(neighbors.list_component_roots(xs, nl.start, nl.nbr, np.ones(len(xs), np.bool_), 0.05,
+                                                             np.zeros(3), chunks=chunks), roots)
+    # unselected particles are their own roots and join nothing
+    sel = rng.uniform(size=len(xs)) < 0.7
+    r_sel = neighbors.list_component_roots(xs, nl.start, nl.nbr, sel, 0.05, np.zeros(3), chunks=3)
+    lab_sel = neighbors.connected_components(xs[sel], 0.05)
+    assert np.array_equal(r_sel[~sel], np.flatnonzero(~sel))
+    assert len(set(zip(r_sel[sel].tolist(), lab_sel.tolist()))) == len(set(lab_sel.tolist())) == len(set(r_sel[sel].tolist()))
 
 
 def test_counting_sort_orders_by_cell():

@@ -179,7 +179,7 @@ def add_acceleration(v, phase, acc, dt):
 
 
 @njit(cache=True)
-def remove_net_force(acc, m, phase, start, nbr, root, idx):
+def remove_net_force(acc, m, phase, start, nbr, root, idx, walls_near=True):
     """Per free liquid body (the liquid particles ``idx`` sharing a cluster ``root``, an index into
     the particles, none of which has a wall or solid neighbour), subtract the body's mass-weighted
     mean acceleration from all its particles.
@@ -188,7 +188,9 @@ def remove_net_force(acc, m, phase, start, nbr, root, idx):
     over it vanishes), so a free drop must not accelerate as a whole; the discrete CSF force of
     eq. (4) does not sum to zero exactly and would make a drop drift (measured: 4 mm/s at
     dx = 0.18 mm in droplet-collision).  A body touching a wall is left alone (the wall takes the
-    reaction of the contact line)."""
+    reaction of the contact line).  ``walls_near`` = False: no wall or solid particle has liquid
+    in its list (walls.near_walls is empty), so no body touches one and the lists need not be
+    searched for one (0.68 ms on the collision's 8448 particles)."""
     n = acc.shape[0]
     f = np.empty((n, 3))             # per body, at its root's row (only those rows are touched)
     mass = np.empty(n)
@@ -205,10 +207,11 @@ def remove_net_force(acc, m, phase, start, nbr, root, idx):
         mass[lab] += m[a]
         for k in range(3):
             f[lab, k] += m[a] * acc[a, k]
-        for j in range(start[a], start[a + 1]):
-            if phase[nbr[j]] != LIQUID:
-                touches[lab] = True
-                break
+        if walls_near:
+            for j in range(start[a], start[a + 1]):
+                if phase[nbr[j]] != LIQUID:
+                    touches[lab] = True
+                    break
     for i in range(idx.shape[0]):
         a = idx[i]
         lab = root[a]
@@ -282,7 +285,7 @@ class SurfaceTension:
                          par.rho0, self.gamma, self.s0, self.kappa, is_surf, self.kappa_bump, self.kappa_band, ws.vec)
         if not any(self.periodic):   # (a body closed through a periodic face is left alone)
             root = list_component_roots(s.x, nl.start, nl.nbr, s.phase == LIQUID, 2.0 * par.h, par.box)
-            remove_net_force(ws.vec, s.m, s.phase, nl.start, nl.nbr, root, ws.liquid)
+            remove_net_force(ws.vec, s.m, s.phase, nl.start, nl.nbr, root, ws.liquid, ws.near_walls.shape[0] > 0)
         if self.wetting is not None:
             self.wetting.add(s, nl, par, is_surf, self.normal_fit, self.fit_ok, self.gamma, ws.vec)
         add_acceleration(s.v, s.phase, ws.vec, dt)
