@@ -323,6 +323,50 @@ def build_lists(x: np.ndarray, need: np.ndarray, grid: Grid, cell_start: np.ndar
     return NeighborList(offsets, nbr, radius, x.copy(), int(counts.max(initial=0)))
 
 
+@njit(parallel=True, fastmath=True, cache=True)
+def _trim_rows(x, start, nbr, r2, box, buf, counts):
+    """Per row, the neighbours closer than sqrt(r2), in their order, at the row's own offsets in
+    ``buf`` (every candidate is stored and the position advances for a kept one: no branch)."""
+    for a in prange(start.shape[0] - 1):
+        p = start[a]
+        for k in range(start[a], start[a + 1]):
+            b = nbr[k]
+            dx, dy, dz = pair_vector(x, x, a, b, box)
+            buf[p] = b
+            p += 1 if dx * dx + dy * dy + dz * dz < r2 else 0
+        counts[a] = p - start[a]
+
+
+@njit(parallel=True, cache=True)
+def _gather_rows(start, buf, offsets, out):
+    for a in prange(start.shape[0] - 1):
+        o = offsets[a]
+        s = start[a]
+        for k in range(offsets[a + 1] - o):
+            out[o + k] = buf[s + k]
+
+
+@njit(cache=True)
+def trim_lists(x, start, nbr, radius, box):
+    """CSR lists (start, nbr) cut to the pairs closer than ``radius`` (< the list radius), every
+    row in its order: a pair loop over them sums the same terms in the same order as over the
+    full lists, as long as no pair within its support has moved in from beyond ``radius`` (the
+    caller tracks that).  The lists carry the skin, 34 % of their entries at 2.3 h, which every
+    pass tests and rejects; the position correction runs its sweeps over lists cut to 2h plus a
+    small margin instead (pressure_correction.correction_loop)."""
+    n = start.shape[0] - 1
+    buf = np.empty(nbr.shape[0], np.int32)
+    counts = np.empty(n, np.int64)
+    _trim_rows(x, start, nbr, radius * radius, box, buf, counts)
+    offsets = np.empty(n + 1, np.int64)
+    offsets[0] = 0
+    for a in range(n):
+        offsets[a + 1] = offsets[a] + counts[a]
+    out = np.empty(offsets[n], np.int32)
+    _gather_rows(start, buf, offsets, out)
+    return offsets, out
+
+
 def brute_force(x: np.ndarray, radius: float, box: np.ndarray) -> list[set[int]]:
     """Reference O(N^2) neighbour sets (tests only)."""
     d = x[:, None, :] - x[None, :, :]

@@ -90,3 +90,22 @@ def test_only_needed_particles_get_lists():
     nl = neighbors.build_lists(xs, need, grid, start, 0.3, (False,) * 3, np.zeros(3))
     counts = np.diff(nl.start)
     assert counts[10:].sum() == 0 and counts[:10].sum() > 0
+
+
+def test_trimmed_lists_keep_the_close_pairs_in_order():
+    """trim_lists: every row keeps exactly its neighbours closer than the cut radius, in order."""
+    rng = np.random.default_rng(7)
+    box = np.array([1.0, 0.0, 0.0])
+    x = rng.uniform(0, 1, (600, 3))
+    order, grid, start = neighbors.sort_order(x, 0.15, np.zeros(3), np.ones(3), (True, False, False))
+    xs = np.ascontiguousarray(x[order])
+    nl = neighbors.build_lists(xs, np.ones(len(xs), bool), grid, start, 0.15, (True, False, False), box)
+    ts, tn = neighbors.trim_lists(xs, nl.start, nl.nbr, 0.1, box)
+    ref = neighbors.brute_force(xs, 0.1, box)
+    for i in range(len(xs)):
+        row = nl.nbr[nl.start[i]:nl.start[i + 1]]
+        d = xs[i] - xs[row]
+        d[:, 0] -= np.rint(d[:, 0])
+        kept = row[(d ** 2).sum(1) < 0.01]
+        assert tn[ts[i]:ts[i + 1]].tolist() == kept.tolist()
+        assert set(kept.tolist()) == ref[i]

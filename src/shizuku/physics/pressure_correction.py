@@ -60,6 +60,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..kernels import dw_over_r, pair_vector, w
+from ..neighbors import trim_lists
 from ..state import LIQUID
 from .density import density_at, neighbour_density
 from .walls import extrapolate_from_liquid
@@ -231,6 +232,7 @@ OMEGA_BACKOFF = 0.7   # factor omega is lowered by
 OMEGA_MIN = 0.05      # and never goes below this
 OMEGA_RECOVER = 1.003 # per step, the next step's start relaxation regrows by this factor (step.advance)
 DIAG_MOVE = 0.002     # the Jacobi diagonal is formed again once the particles moved this many h since
+TRIM_MARGIN = 0.05    # the sweeps run over lists cut to (2 + TRIM_MARGIN) h, cut again once the particles moved half that
 
 
 @njit(parallel=True, fastmath=True, cache=True)
@@ -263,7 +265,7 @@ def _max_over(err, idx):
 @njit(cache=True)
 def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigma_g, box, rho0, g, rho, p, dt, omega,
                     particle_diagonal, d_uniform, tol, max_iter, warm_start, dp, err, work, p_floor, coef, diag,
-                    diag_move=DIAG_MOVE):
+                    diag_move=DIAG_MOVE, trim_margin=TRIM_MARGIN):
     """The whole iteration, compiled (no Python inside the loop).
 
     With ``warm_start`` the increments add to the pressure already in ``p`` (the previous step's
@@ -272,9 +274,23 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
     whenever the max error has not improved for OMEGA_PATIENCE sweeps.  Returns (sweeps, max
     density error, converged, the relaxation reached).  On return ``rho`` is the summation
     density at the corrected positions and ``p`` the pressure P.  ``liquid_w``: walls.liquid_weight
-    of ``phase``."""
+    of ``phase``.
+
+    From the second sweep on the passes run over the lists cut to (2 + ``trim_margin``) h
+    (neighbors.trim_lists; 0: the lists as given), cut again from the given ones once the
+    particles have moved trim_margin h / 2 since: no pair within 2h is then missing, so the sums
+    have the same terms (equal to round-off: fastmath may group them otherwise).  The correction
+    moves a particle by 0.005 h in a median step of the collision and the dam break, 0.11 h at
+    most (measured); the lists' skin is 0.3 h.  On the collided drop (2 threads, best of 10) the
+    cut takes 0.87 ms and leaves 73 % of the entries; the density pass takes 0.93 ms over them
+    against 1.22 ms, the shift pass 1.07 against 1.39 ms."""
     dt2 = dt * dt
     sweeps = 0
+    trim = trim_margin > 0.0
+    r_trim = (2.0 + trim_margin) * h
+    full_start, full_nbr = start, nbr
+    cut = False
+    drift = 0.0   # largest move of a particle since the lists were cut (bound)
     if not warm_start:
         p[:] = 0.0
     emax = 0.0
@@ -309,7 +325,15 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
         wall_increment(x, liquid_w, start, nbr, widx, h, sigma, box, rho0, g, (not warm_start) and sweeps == 0, dp, p)
         shift(x, m, phase, start, nbr, idx, widx, h, sigma_g, box, rho0, rho, dt2, dp, p, coef, work)
         apply_shift(x, idx, work)
-        moved += _max_norm(work, idx)
+        step_max = _max_norm(work, idx)
+        moved += step_max
+        drift += step_max
+        # cut after the first sweep (a step that converges in one does not repay the cut), and
+        # again once a pair may have closed in by the margin
+        if trim and (not cut or 2.0 * drift >= trim_margin * h):
+            start, nbr = trim_lists(x, full_start, full_nbr, r_trim, box)
+            cut = True
+            drift = 0.0
         sweeps += 1
     return sweeps, emax, emax <= tol, w
 
