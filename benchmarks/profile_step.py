@@ -22,6 +22,7 @@ PHASES = [
     ("neighbour rebuild", "shizuku.run", "Simulation.rebuild", None),
     ("  pair search and lists", "shizuku.neighbors", "build_material_and_wall_lists", "neighbour rebuild"),
     ("  cell sort", "shizuku.neighbors", "sort_order", "neighbour rebuild"),
+    ("lists cut to the support", "shizuku.neighbors", "NeighborList.cut", None),
     ("free-surface detection", "shizuku.physics.surface", "detect", None),
     ("surface band", "shizuku.physics.surface", "surface_band", None),
     ("pressure predictor", "shizuku.physics.pressure_correction", "pressure_predictor", None),

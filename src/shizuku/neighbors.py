@@ -32,6 +32,13 @@ class NeighborList:
         return self if n == self.start.shape[0] - 1 else NeighborList(self.start[:n + 1], self.nbr, self.radius,
                                                                         self.x_built, self.max_count)
 
+    def cut(self, x: np.ndarray, radius: float, box: np.ndarray) -> "NeighborList":
+        """These lists cut to the pairs closer than ``radius`` at the positions ``x``, every row
+        in its order (:func:`trim_lists`): a pass at those positions over pairs within ``radius``
+        finds the same ones over fewer entries."""
+        start, nbr = trim_lists(x, self.start, self.nbr, float(radius), box)
+        return NeighborList(start, nbr, float(radius), self.x_built, self.max_count)
+
     def max_displacement(self, x: np.ndarray, box: np.ndarray) -> float:
         return float(_max_disp(x[:self.x_built.shape[0]], self.x_built, box))   # (rows past it: far walls)
 

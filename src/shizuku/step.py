@@ -106,6 +106,18 @@ class Workspace:
                 setattr(self, k, getattr(other, k))
 
 
+@njit(cache=True)
+def _max_move(x, x0, idx):
+    """max |x_a - x0_a| over the particles ``idx`` [m]."""
+    e = 0.0
+    for i in range(idx.shape[0]):
+        a = idx[i]
+        q = (x[a, 0] - x0[a, 0]) ** 2 + (x[a, 1] - x0[a, 1]) ** 2 + (x[a, 2] - x0[a, 2]) ** 2
+        if q > e:
+            e = q
+    return np.sqrt(e)
+
+
 @njit(parallel=True, fastmath=True, cache=True)
 def _velocity_update(v, x, x_pred, phase, dt):
     for a in prange(x.shape[0]):
@@ -128,31 +140,42 @@ def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=N
     ws.liquid = np.flatnonzero(s.phase == LIQUID)
     ws.near_walls = walls.near_walls(s.phase, start, nbr)
     walls.liquid_weight(s.phase, ws.liquid_w)
+    # the lists carry the skin (at 2.3 h, a third of their entries lie beyond the support): the
+    # passes at the step's start positions run over them cut to the support (neighbors.trim_lists),
+    # where enough of them run to repay the cut: surface tension (with its curvature and net-force
+    # passes) or the pressure predictor on top of the detection (the dam break, detection and band
+    # only: 0.65 ms saved against 1.2 ms for the cut, measured with benchmarks/profile_step.py)
+    near = nl.cut(s.x, 2.0 * par.h, par.box) if (tension is not None or par.warm_start) else nl
     # 0. free-surface particles, normals and the band below them (needed by surface tension and
     #    shifting only; ws.band is computed BAND_HOPS supports deep, as shifting reads it)
     if tension is not None or par.shifting != "none":
-        surface.detect(s.x, s.m, s.rho, s.phase, start, nbr, par.h, par.sigma_g, par.box, par.rho0, ws.lam, ws.normal,
-                       ws.surface, idx=ws.liquid)
-        surface.surface_band(s.x, s.phase, start, nbr, par.h, par.box, ws.surface, shifting.BAND_HOPS, ws.band)
+        surface.detect(s.x, s.m, s.rho, s.phase, near.start, near.nbr, par.h, par.sigma_g, par.box, par.rho0, ws.lam,
+                       ws.normal, ws.surface, idx=ws.liquid)
+        surface.surface_band(s.x, s.phase, near.start, near.nbr, par.h, par.box, ws.surface, shifting.BAND_HOPS, ws.band)
     # 1. external forces (and, incremental scheme, the previous step's pressure gradient), then the
     #    inertial move
     if par.warm_start:
-        pressure_correction.pressure_predictor(s.x, s.v, s.m, s.phase, ws.liquid_w, start, nbr, ws.liquid, ws.near_walls,
-                                               par.h, par.sigma, par.sigma_g, par.box, par.rho0, par.gravity, s.rho, s.p,
-                                               dt, ws.vec, ws.dp, ws.err, ws.coef)
+        pressure_correction.pressure_predictor(s.x, s.v, s.m, s.phase, ws.liquid_w, near.start, near.nbr, ws.liquid,
+                                               ws.near_walls, par.h, par.sigma, par.sigma_g, par.box, par.rho0,
+                                               par.gravity, s.rho, s.p, dt, ws.vec, ws.dp, ws.err, ws.coef)
     if tension is not None:
-        tension.accelerate(s, nl, ws, par, dt)   # also sets ws.p_floor
+        tension.accelerate(s, nl, ws, par, dt, near=near)   # also sets ws.p_floor
     body_forces.inertial_move(s.x, s.v, s.phase, par.gravity, dt)
-    # 2. viscous term, at the moved positions r*
-    viscosity.wall_ghost_velocity(s.x, s.v, ws.liquid_w, start, nbr, ws.liquid, ws.near_walls, par.h, par.sigma, par.box,
-                                  ws.vg)
-    viscosity.apply_viscosity(s.x, s.v, s.m, s.rho, s.mu, start, nbr, ws.liquid, par.h, par.sigma_v, par.box, dt,
-                              ws.vec, ws.vg, ws.q, par.mcg, par.xi)
+    # 2. viscous term, at the moved positions r*, over the lists cut there with the correction's
+    #    margin (it then starts from them: they still hold every pair within 2h after the small
+    #    viscous move)
+    moved = nl.cut(s.x, (2.0 + pressure_correction.TRIM_MARGIN) * par.h, par.box)
+    ws.x_pred[:] = s.x
+    viscosity.wall_ghost_velocity(s.x, s.v, ws.liquid_w, moved.start, moved.nbr, ws.liquid, ws.near_walls, par.h,
+                                  par.sigma, par.box, ws.vg)
+    viscosity.apply_viscosity(s.x, s.v, s.m, s.rho, s.mu, moved.start, moved.nbr, ws.liquid, par.h, par.sigma_v,
+                              par.box, dt, ws.vec, ws.vg, ws.q, par.mcg, par.xi)
+    drift = _max_move(s.x, ws.x_pred, ws.liquid)
     # 3. position correction until the density is uniform; P accumulates in s.p
     ws.x_pred[:] = s.x
     sweeps, err, ok, omega = pressure_correction.correct_positions(
-        par.method, x=s.x, m=s.m, phase=s.phase, liquid_w=ws.liquid_w, start=start, nbr=nbr, idx=ws.liquid,
-        widx=ws.near_walls, h=par.h,
+        par.method, cut=moved, drift=drift, x=s.x, m=s.m, phase=s.phase, liquid_w=ws.liquid_w, start=start, nbr=nbr,
+        idx=ws.liquid, widx=ws.near_walls, h=par.h,
         sigma=par.sigma, sigma_g=par.sigma_g, box=par.box, rho0=par.rho0, g=par.gravity, rho=s.rho, p=s.p, dt=dt,
         omega=min(par.omega, ws.omega), d_uniform=par.d_uniform,
         tol=par.tol, max_iter=par.max_iter, warm_start=par.warm_start, dp=ws.dp, err=ws.err, work=ws.vec, p_floor=ws.p_floor,

@@ -265,7 +265,7 @@ def _max_over(err, idx):
 @njit(cache=True)
 def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigma_g, box, rho0, g, rho, p, dt, omega,
                     particle_diagonal, d_uniform, tol, max_iter, warm_start, dp, err, work, p_floor, coef, diag,
-                    diag_move=DIAG_MOVE, trim_margin=TRIM_MARGIN):
+                    cut_start, cut_nbr, drift0, diag_move=DIAG_MOVE, trim_margin=TRIM_MARGIN):
     """The whole iteration, compiled (no Python inside the loop).
 
     With ``warm_start`` the increments add to the pressure already in ``p`` (the previous step's
@@ -276,10 +276,13 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
     density at the corrected positions and ``p`` the pressure P.  ``liquid_w``: walls.liquid_weight
     of ``phase``.
 
-    From the second sweep on the passes run over the lists cut to (2 + ``trim_margin``) h
-    (neighbors.trim_lists; 0: the lists as given), cut again from the given ones once the
-    particles have moved trim_margin h / 2 since: no pair within 2h is then missing, so the sums
-    have the same terms (equal to round-off: fastmath may group them otherwise).  The correction
+    The passes run over the lists cut to (2 + ``trim_margin``) h (neighbors.trim_lists; 0: over
+    ``start``/``nbr`` as given): ``cut_start``/``cut_nbr``, cut so by the caller at positions the
+    particles have moved at most ``drift0`` from since (inf: not cut; they are then cut after the
+    first sweep, as a step that converges in one does not repay the cut), and cut again from the
+    full lists ``start``/``nbr`` once the particles may have moved trim_margin h / 2 since: no
+    pair within 2h is then missing, so the sums have the same terms (equal to round-off: fastmath
+    may group them otherwise).  The correction
     moves a particle by 0.005 h in a median step of the collision and the dam break, 0.11 h at
     most (measured); the lists' skin is 0.3 h.  On the collided drop (2 threads, best of 10) the
     cut takes 0.87 ms and leaves 73 % of the entries; the density pass takes 0.93 ms over them
@@ -289,8 +292,13 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
     trim = trim_margin > 0.0
     r_trim = (2.0 + trim_margin) * h
     full_start, full_nbr = start, nbr
-    cut = False
-    drift = 0.0   # largest move of a particle since the lists were cut (bound)
+    cut = trim and drift0 < np.inf
+    drift = drift0 if cut else 0.0   # largest move of a particle since the lists were cut (bound)
+    if cut:
+        if 2.0 * drift >= trim_margin * h:
+            cut_start, cut_nbr = trim_lists(x, full_start, full_nbr, r_trim, box)
+            drift = 0.0
+        start, nbr = cut_start, cut_nbr
     if not warm_start:
         p[:] = 0.0
     emax = 0.0
@@ -328,8 +336,8 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
         step_max = _max_norm(work, idx)
         moved += step_max
         drift += step_max
-        # cut after the first sweep (a step that converges in one does not repay the cut), and
-        # again once a pair may have closed in by the margin
+        # cut after the first sweep unless cut already, and again once a pair may have closed in
+        # by the margin
         if trim and (not cut or 2.0 * drift >= trim_margin * h):
             start, nbr = trim_lists(x, full_start, full_nbr, r_trim, box)
             cut = True
@@ -381,10 +389,17 @@ def lattice_diagonal(h: float, dx: float, sigma_g: float, m: float, rho0: float)
 METHODS = {"particle-diagonal": True, "uniform-diagonal": False}
 
 
-def correct_positions(method: str, **kw):
-    """Run the registered variant ``method``; see :func:`correction_loop` for the arguments."""
+def correct_positions(method: str, cut=None, drift=np.inf, **kw):
+    """Run the registered variant ``method``; see :func:`correction_loop` for the arguments.
+    ``cut``: the lists cut to (2 + TRIM_MARGIN) h (a NeighborList) at positions the particles have
+    moved at most ``drift`` [m] from since, or None."""
     try:
         particle_diagonal = METHODS[method]
     except KeyError:
         raise ValueError(f"unknown position-correction method {method!r}; known: {sorted(METHODS)}") from None
-    return correction_loop(particle_diagonal=particle_diagonal, **kw)
+    if cut is None:
+        cut_start, cut_nbr, drift = kw["start"], kw["nbr"], np.inf
+    else:
+        cut_start, cut_nbr = cut.start, cut.nbr
+    return correction_loop(particle_diagonal=particle_diagonal, cut_start=cut_start, cut_nbr=cut_nbr,
+                           drift0=float(drift), **kw)

@@ -275,19 +275,23 @@ class SurfaceTension:
         self.kappa1[idx] = np.where(ok, k1, 0.0)
         self.kappa2[idx] = np.where(ok, k2, 0.0)
 
-    def accelerate(self, s, nl, ws, par, dt):
-        """v += dt f / rho on the liquid (step 1 of the pipeline); sets the pressure floor ws.p_floor."""
+    def accelerate(self, s, nl, ws, par, dt, near=None):
+        """v += dt f / rho on the liquid (step 1 of the pipeline); sets the pressure floor ws.p_floor.
+        ``near``: the lists ``nl`` cut to the support at the current positions (NeighborList.cut),
+        for the pair loops (the same pairs); a body touches a wall where a wall is in ``nl``."""
+        near = nl if near is None else near
         self.curvatures(s, ws, par)
         if self.kappa_band is None or self.kappa_band.shape[0] != s.n:
             self.kappa_band = np.zeros(s.n)
         is_surf = (ws.surface != 0) & (s.phase == LIQUID)
-        csf_acceleration(s.x, s.m, s.rho, s.phase, nl.start, nl.nbr, ws.liquid, par.h, par.sigma, par.sigma_g, par.box,
-                         par.rho0, self.gamma, self.s0, self.kappa, is_surf, self.kappa_bump, self.kappa_band, ws.vec)
+        csf_acceleration(s.x, s.m, s.rho, s.phase, near.start, near.nbr, ws.liquid, par.h, par.sigma, par.sigma_g,
+                         par.box, par.rho0, self.gamma, self.s0, self.kappa, is_surf, self.kappa_bump, self.kappa_band,
+                         ws.vec)
         if not any(self.periodic):   # (a body closed through a periodic face is left alone)
-            root = list_component_roots(s.x, nl.start, nl.nbr, s.phase == LIQUID, 2.0 * par.h, par.box)
+            root = list_component_roots(s.x, near.start, near.nbr, s.phase == LIQUID, 2.0 * par.h, par.box)
             remove_net_force(ws.vec, s.m, s.phase, nl.start, nl.nbr, root, ws.liquid, ws.near_walls.shape[0] > 0)
         if self.wetting is not None:
-            self.wetting.add(s, nl, par, is_surf, self.normal_fit, self.fit_ok, self.gamma, ws.vec)
+            self.wetting.add(s, near, par, is_surf, self.normal_fit, self.fit_ok, self.gamma, ws.vec)
         add_acceleration(s.v, s.phase, ws.vec, dt)
         if self.tension:
             tension_floor(s.phase, ws.band, self.kappa_band, self.gamma, ws.p_floor)
