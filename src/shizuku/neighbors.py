@@ -105,16 +105,32 @@ def _axis_gap(xk, lo, edge, c, d):
 def _scan(x, i, j0, j1, bx0, bx1, bx2, r2, out, pos, end, cnt, stride, write):
     """Test the candidates j0 <= j < j1 against particle i (see :func:`_pairs`); returns the
     advanced (pos, cnt)."""
+    xi0 = x[i, 0]
+    xi1 = x[i, 1]
+    xi2 = x[i, 2]
+    periodic = bx0 > 0.0 or bx1 > 0.0 or bx2 > 0.0
+    if stride > 0 and not periodic and pos + (j1 - j0) <= end:
+        # buffered, open axes, room for every candidate: the loop without a test per candidate
+        for j in range(j0, j1):
+            d0 = xi0 - x[j, 0]
+            d1 = xi1 - x[j, 1]
+            d2 = xi2 - x[j, 2]
+            ok = 1 if (d0 * d0 + d1 * d1 + d2 * d2 < r2 and j != i) else 0
+            out[pos] = j
+            pos += ok
+            cnt += ok
+        return pos, cnt
     for j in range(j0, j1):
-        d0 = x[i, 0] - x[j, 0]
-        d1 = x[i, 1] - x[j, 1]
-        d2 = x[i, 2] - x[j, 2]
-        if bx0 > 0.0:
-            d0 -= bx0 * np.rint(d0 / bx0)
-        if bx1 > 0.0:
-            d1 -= bx1 * np.rint(d1 / bx1)
-        if bx2 > 0.0:
-            d2 -= bx2 * np.rint(d2 / bx2)
+        d0 = xi0 - x[j, 0]
+        d1 = xi1 - x[j, 1]
+        d2 = xi2 - x[j, 2]
+        if periodic:
+            if bx0 > 0.0:
+                d0 -= bx0 * np.rint(d0 / bx0)
+            if bx1 > 0.0:
+                d1 -= bx1 * np.rint(d1 / bx1)
+            if bx2 > 0.0:
+                d2 -= bx2 * np.rint(d2 / bx2)
         ok = 1 if (d0 * d0 + d1 * d1 + d2 * d2 < r2 and j != i) else 0
         if stride > 0:
             if pos < end:      # the slot after the last neighbour is scratch
@@ -385,38 +401,55 @@ def brute_force(x: np.ndarray, radius: float, box: np.ndarray) -> list[set[int]]
     return [set(np.flatnonzero(row < radius * radius).tolist()) for row in r2]
 
 
-@njit(cache=True)
-def _with_wall_lists(start, nbr, is_wall):
+@njit(parallel=True, cache=True)
+def _with_wall_lists(start, nbr, is_wall, chunks):
     """CSR lists of the material particles plus, for every wall particle that appears in them,
     the list of the material particles it neighbours (the transpose: lists are symmetric, so no
     distance test is needed).  Wall rows hold no wall neighbours: every kernel that runs over a
-    wall particle's list (pressure and ghost extrapolation) reads only liquid and solid ones."""
+    wall particle's list (pressure and ghost extrapolation) reads only liquid and solid ones.
+    The material rows are split into ``chunks`` ranges, done in parallel: each counts, then
+    writes, its own share of every wall row, behind the shares of the ranges before it, so a wall
+    row lists its material neighbours in increasing order, as a serial pass would (dam break,
+    22,000 active particles: 2.07 ms serially)."""
     n = start.shape[0] - 1
-    counts = np.zeros(n, np.int64)
-    for a in range(n):
-        if is_wall[a]:
-            continue
-        counts[a] = start[a + 1] - start[a]
-        for k in range(start[a], start[a + 1]):
-            b = nbr[k]
-            if is_wall[b]:
-                counts[b] += 1
+    share = np.zeros((chunks, n), np.int32)   # per range of rows: the entries of each wall row
+    for c in prange(chunks):
+        for a in range(c * n // chunks, (c + 1) * n // chunks):
+            if is_wall[a]:
+                continue
+            for k in range(start[a], start[a + 1]):
+                b = nbr[k]
+                if is_wall[b]:
+                    share[c, b] += 1
     off = np.zeros(n + 1, np.int64)
     for a in range(n):
-        off[a + 1] = off[a] + counts[a]
-    out = np.empty(off[n], np.int32)
-    fill = np.zeros(n, np.int64)
-    for a in range(n):
         if is_wall[a]:
-            continue
-        p = off[a]
-        for k in range(start[a], start[a + 1]):
-            b = nbr[k]
-            out[p] = b
-            p += 1
-            if is_wall[b]:
-                out[off[b] + fill[b]] = a
-                fill[b] += 1
+            t = 0
+            for c in range(chunks):
+                t += share[c, a]
+            off[a + 1] = off[a] + t
+        else:
+            off[a + 1] = off[a] + start[a + 1] - start[a]
+    for b in prange(n):   # each range's first slot in each wall row
+        if is_wall[b]:
+            p = off[b]
+            for c in range(chunks):
+                t = share[c, b]
+                share[c, b] = p
+                p += t
+    out = np.empty(off[n], np.int32)
+    for c in prange(chunks):
+        for a in range(c * n // chunks, (c + 1) * n // chunks):
+            if is_wall[a]:
+                continue
+            p = off[a]
+            for k in range(start[a], start[a + 1]):
+                b = nbr[k]
+                out[p] = b
+                p += 1
+                if is_wall[b]:
+                    out[share[c, b]] = a
+                    share[c, b] += 1
     return off, out
 
 
@@ -427,7 +460,8 @@ def build_material_and_wall_lists(x: np.ndarray, is_wall: np.ndarray, grid: Grid
     ``n_total``: the lists cover the first ``x.shape[0]`` of that many particles; the rest (far
     walls) get empty rows."""
     nl = build_lists(x, ~is_wall, grid, cell_start, radius, periodic, box, cap_hint)
-    start, nbr = (nl.start, nl.nbr) if not is_wall.any() else _with_wall_lists(nl.start, nl.nbr, is_wall)
+    start, nbr = ((nl.start, nl.nbr) if not is_wall.any()
+                  else _with_wall_lists(nl.start, nl.nbr, is_wall, numba.get_num_threads()))
     if n_total is not None and n_total > x.shape[0]:
         start = np.concatenate([start, np.full(n_total - x.shape[0], start[-1], start.dtype)])
     return NeighborList(start, nbr, radius, nl.x_built, nl.max_count)
