@@ -159,7 +159,10 @@ def _pairs(x, need, cell_start, ncell, reach, lo, inv_cell, periodic, box, r2, c
     particle along z: 6.1 ms).  In the buffered mode every candidate is stored and the position
     advances only for a neighbour (no unpredictable branch), and the periods are read into
     scalars once (read from ``box`` in the loop they were not hoisted past its stores): 19.8 ->
-    12.1 ms for the film's 16,383 liquid particles at t = 0.25 s, the same lists."""
+    12.1 ms for the film's 16,383 liquid particles at t = 0.25 s, the same lists.  :func:`_scan`
+    reads particle i's position once per run and tests the periods once (without periodic axes
+    and with room in the buffer for the whole run, no test per candidate): 6.1 -> 3.7 ms on the
+    dam break (8000 liquid rows), 5.8 -> 3.5 ms on the collision (best of 15, identical lists)."""
     bx0 = box[0]
     bx1 = box[1]
     bx2 = box[2]
