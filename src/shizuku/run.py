@@ -34,11 +34,11 @@ from .io.diagnostics import Diagnostics, read_csv
 from .kernels import lattice_moments, mcg_moment, sigma3d
 from .kernels import w as w_scalar
 from .physics import heat as heat_mod
-from .physics import surface, viscosity
+from .physics import surface, viscosity, walls
 from .physics.density import summation_density
 from .physics.surface_tension import SurfaceTension
 from .physics.pressure_correction import lattice_diagonal
-from .state import LIQUID, SOLID, WALL, ParticleState
+from .state import LIQUID, SOLID, WALL, ParticleState, all_finite, any_outside
 from .step import Params, StepInfo, Workspace, advance
 
 CHECKPOINT = "checkpoint.h5"
@@ -129,6 +129,8 @@ class Simulation:
         self.nl = None
         self.ws = None
         self.n_active = 0            # particles in the neighbour lists (the head of the state, see rebuild)
+        self._guard_rows = np.zeros(0, np.int64)   # liquid with a wall in its list (rebuild, _guard)
+        self._periodic = np.asarray(cfg.domain.periodic, np.bool_)
         self._active_box = None
         self.grid_lo = self.grid_hi = None
         self.diag = Diagnostics(self.out / "diagnostics.csv" if self.out else Path("/dev/null"))
@@ -236,6 +238,7 @@ class Simulation:
                                                           cap_hint=self.nl.max_count if self.nl is not None else 0,
                                                           n_total=s.n)
         self.ws = Workspace.ensure(self.ws, s.n)
+        self._guard_rows = walls.liquid_next_to_walls(s.phase[:na], self.nl.start[:na + 1], self.nl.nbr)
         if self.heat is not None:
             if reselected or self.heat.wall_fixed.shape[0] != s.n:
                 self.heat.reorder(s)
@@ -322,11 +325,11 @@ class Simulation:
         liq = s.phase == LIQUID
         # wall particles do not move and take their pressure (and ghost values) from the liquid:
         # only the liquid and solid rows need the test
-        mat = np.flatnonzero(s.phase != WALL)
         for name in ("x", "v", "p", "rho") + (("T", "enthalpy") if self.heat is not None else ()):
-            a = getattr(s, name)[mat]
-            bad = ~np.isfinite(a if a.ndim == 1 else a.sum(axis=1))
-            if bad.any():
+            if not all_finite(getattr(s, name), s.phase):   # (compiled, no fastmath; the list only on failure)
+                mat = np.flatnonzero(s.phase != WALL)
+                a = getattr(s, name)[mat]
+                bad = ~np.isfinite(a if a.ndim == 1 else a.sum(axis=1))
                 self._fail(f"non-finite {name} (NaN or Inf)", mat[np.flatnonzero(bad)])
         x = s.x[liq]
         idx = np.flatnonzero(liq)
@@ -336,6 +339,8 @@ class Simulation:
                 self._fail(f"liquid particle crossed into wall[{i}]", idx[inside])
         # last, as removing particles (on_exit = "remove") is the one change a check makes: a
         # failing check never follows it, so the step's backup needs only the arrays it changes
+        if not any_outside(s.x, s.phase, self.lo, self.hi, self._periodic):
+            return
         out = self._outside(x)
         if out.any() and self.cfg.domain.on_exit == "remove":
             self._remove(idx[out])
@@ -355,7 +360,9 @@ class Simulation:
         self.rebuild()
 
     def _guard(self, s: ParticleState) -> None:
-        liq = np.flatnonzero(s.phase == LIQUID)   # s: the active head (_advance)
+        # s: the active head (_advance); only the liquid with a wall in its list can have entered
+        # a wall (walls.liquid_next_to_walls, found at each rebuild; the phase may have changed since)
+        liq = self._guard_rows[s.phase[self._guard_rows] == LIQUID]
         x = s.x[liq]
         moved = geometry.push_out_of_walls(self.walls, x, self.t)
         if moved:

@@ -41,6 +41,35 @@ def _gather_rows_2d(a, order):
             a[i, k] = buf[i, k]
 
 
+@njit(cache=True)
+def all_finite(a, phase):
+    """Whether every value of the non-wall rows of ``a`` ((N,) or (N, k)) is finite.  Compiled
+    without fastmath, which would let LLVM assume there is no NaN and drop the test; the step's
+    blow-up check (Simulation.check) runs it before it forms any index list (numpy took 0.39 ms
+    for x, v, P and rho on the dam break's 22,000 active rows)."""
+    b = a.reshape((a.shape[0], -1))
+    for i in range(b.shape[0]):
+        if phase[i] == WALL:
+            continue
+        for k in range(b.shape[1]):
+            if not np.isfinite(b[i, k]):
+                return False
+    return True
+
+
+@njit(cache=True)
+def any_outside(x, phase, lo, hi, periodic):
+    """Whether a liquid particle lies outside [lo, hi] along a non-periodic axis (no fastmath:
+    a NaN position counts as outside)."""
+    for i in range(x.shape[0]):
+        if phase[i] != LIQUID:
+            continue
+        for k in range(3):
+            if not periodic[k] and not (x[i, k] >= lo[k] and x[i, k] <= hi[k]):
+                return True
+    return False
+
+
 @dataclass
 class ParticleState:
     x: np.ndarray          # (N, 3) position [m]

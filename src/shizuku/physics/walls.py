@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..kernels import pair_vector, w
-from ..state import LIQUID
+from ..state import LIQUID, WALL
 
 
 @njit(parallel=True, fastmath=True, cache=True)
@@ -59,6 +59,29 @@ def liquid_weight(phase, out):
     density pass that forms the Jacobi diagonal 2.8x faster without it)."""
     for a in prange(phase.shape[0]):
         out[a] = 1.0 if phase[a] == LIQUID else 0.0
+
+
+@njit(parallel=True, cache=True)
+def _has_wall_neighbour(phase, start, nbr, out):
+    for a in prange(phase.shape[0]):
+        out[a] = False
+        if phase[a] != LIQUID:
+            continue
+        for k in range(start[a], start[a + 1]):
+            if phase[nbr[k]] == WALL:
+                out[a] = True
+                break
+
+
+def liquid_next_to_walls(phase, start, nbr):
+    """Indices of the liquid particles with a wall particle (of a geometric wall, not a solidified
+    one) in their neighbour list.  A point inside a wall's solid region lies within sqrt(3)/2 dx
+    of one of the wall's particles, which fill it on a lattice, so while the lists hold every pair
+    within 2h only these liquid particles can have entered a wall: the non-penetration guard
+    (geometry.push_out_of_walls, run twice a step) tests them alone."""
+    flag = np.empty(phase.shape[0], np.bool_)
+    _has_wall_neighbour(phase, start, nbr, flag)
+    return np.flatnonzero(flag)
 
 
 @njit(parallel=True, cache=True)
