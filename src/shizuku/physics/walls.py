@@ -62,13 +62,15 @@ def liquid_weight(phase, out):
 
 
 @njit(parallel=True, cache=True)
-def _has_wall_neighbour(phase, start, nbr, out):
+def _rows_with_neighbour(phase, start, nbr, liquid_rows, target, out):
+    """out_a = whether row a, a liquid one if ``liquid_rows`` else a wall or solid one, has a
+    neighbour of phase ``target`` in its list (False for the other rows)."""
     for a in prange(phase.shape[0]):
         out[a] = False
-        if phase[a] != LIQUID:
+        if (phase[a] == LIQUID) != liquid_rows:
             continue
         for k in range(start[a], start[a + 1]):
-            if phase[nbr[k]] == WALL:
+            if phase[nbr[k]] == target:
                 out[a] = True
                 break
 
@@ -80,20 +82,8 @@ def liquid_next_to_walls(phase, start, nbr):
     within 2h only these liquid particles can have entered a wall: the non-penetration guard
     (geometry.push_out_of_walls, run twice a step) tests them alone."""
     flag = np.empty(phase.shape[0], np.bool_)
-    _has_wall_neighbour(phase, start, nbr, flag)
+    _rows_with_neighbour(phase, start, nbr, True, WALL, flag)
     return np.flatnonzero(flag)
-
-
-@njit(parallel=True, cache=True)
-def _has_liquid_neighbour(phase, start, nbr, out):
-    for a in prange(phase.shape[0]):
-        out[a] = False
-        if phase[a] == LIQUID:
-            continue
-        for k in range(start[a], start[a + 1]):
-            if phase[nbr[k]] == LIQUID:
-                out[a] = True
-                break
 
 
 def near_walls(phase, start, nbr):
@@ -104,5 +94,5 @@ def near_walls(phase, start, nbr):
     no pair loop over walls: late in the film 15,000 solid particles and the walls under them
     have lists but no liquid near."""
     flag = np.empty(phase.shape[0], np.bool_)
-    _has_liquid_neighbour(phase, start, nbr, flag)
+    _rows_with_neighbour(phase, start, nbr, False, LIQUID, flag)
     return np.flatnonzero(flag)
