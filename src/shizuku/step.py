@@ -145,7 +145,8 @@ def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=N
     # where enough of them run to repay the cut: surface tension (with its curvature and net-force
     # passes) or the pressure predictor on top of the detection (the dam break, detection and band
     # only: 0.65 ms saved against 1.2 ms for the cut, measured with benchmarks/profile_step.py)
-    near = nl.cut(s.x, 2.0 * par.h, par.box) if (tension is not None or par.warm_start) else nl
+    # (a hair over 2h, so that a pair on the support's edge is never lost to rounding)
+    near = nl.cut(s.x, 2.0 * (1.0 + 1e-9) * par.h, par.box) if (tension is not None or par.warm_start) else nl
     # 0. free-surface particles, normals and the band below them (needed by surface tension and
     #    shifting only; ws.band is computed BAND_HOPS supports deep, as shifting reads it)
     if tension is not None or par.shifting != "none":
