@@ -12,6 +12,10 @@
     6. heat conduction at the new positions  h += dt dh/dt (eq. 3, heat.py)
     7. phase change                          T, phase from h (phase_change.py): a liquid that has
                                              lost its latent heat freezes in place and acts as a wall
+
+The neighbour lists hold the pairs within 2h + skin; steps 0-1 run over them cut to 2h at the
+step's start positions, steps 2-3 over them cut to (2 + TRIM_MARGIN) h after the inertial move
+(neighbors.trim_lists, pressure_correction.correction_loop): the same pairs, fewer entries.
 """
 
 from __future__ import annotations
