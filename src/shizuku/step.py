@@ -14,8 +14,9 @@
                                              lost its latent heat freezes in place and acts as a wall
 
 The neighbour lists hold the pairs within 2h + skin; steps 0-1 run over them cut to 2h at the
-step's start positions, steps 2-3 over them cut to (2 + TRIM_MARGIN) h after the inertial move
-(neighbors.trim_lists, pressure_correction.correction_loop): the same pairs, fewer entries.
+step's start positions (where surface tension or the predictor runs), steps 2-3 over them cut to
+(2 + TRIM_MARGIN) h after the inertial move (neighbors.trim_lists,
+pressure_correction.correction_loop): the same pairs, fewer entries.
 """
 
 from __future__ import annotations
