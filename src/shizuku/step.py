@@ -111,18 +111,6 @@ class Workspace:
                 setattr(self, k, getattr(other, k))
 
 
-@njit(cache=True)
-def _max_move(x, x0, idx):
-    """max |x_a - x0_a| over the particles ``idx`` [m]."""
-    e = 0.0
-    for i in range(idx.shape[0]):
-        a = idx[i]
-        q = (x[a, 0] - x0[a, 0]) ** 2 + (x[a, 1] - x0[a, 1]) ** 2 + (x[a, 2] - x0[a, 2]) ** 2
-        if q > e:
-            e = q
-    return np.sqrt(e)
-
-
 @njit(parallel=True, fastmath=True, cache=True)
 def _velocity_update(v, x, x_pred, phase, dt):
     for a in prange(x.shape[0]):
@@ -171,12 +159,11 @@ def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=N
     #    margin (it then starts from them: they still hold every pair within 2h after the small
     #    viscous move)
     moved = nl.cut(s.x, (2.0 + pressure_correction.TRIM_MARGIN) * par.h, par.box)
-    ws.x_pred[:] = s.x
     viscosity.wall_ghost_velocity(s.x, s.v, ws.liquid_w, moved.start, moved.nbr, ws.liquid, ws.near_walls, par.h,
                                   par.sigma, par.box, ws.vg)
     viscosity.apply_viscosity(s.x, s.v, s.m, s.rho, s.mu, moved.start, moved.nbr, ws.liquid, par.h, par.sigma_v,
                               par.box, dt, ws.vec, ws.vg, ws.q, par.mcg, par.xi)
-    drift = _max_move(s.x, ws.x_pred, ws.liquid)
+    drift = dt * dt * pressure_correction.max_norm(ws.vec, ws.liquid)   # the viscous move (ws.vec: a_visc)
     # 3. position correction until the density is uniform; P accumulates in s.p
     ws.x_pred[:] = s.x
     sweeps, err, ok, omega = pressure_correction.correct_positions(

@@ -242,7 +242,7 @@ def scale_increments(dp, f):
 
 
 @njit(cache=True)
-def _max_norm(s, idx):
+def max_norm(s, idx):
     """max |s_a| over the particles idx."""
     e = 0.0
     for i in range(idx.shape[0]):
@@ -332,7 +332,7 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
         wall_increment(x, liquid_w, start, nbr, widx, h, sigma, box, rho0, g, (not warm_start) and sweeps == 0, dp, p)
         shift(x, m, phase, start, nbr, idx, widx, h, sigma_g, box, rho0, rho, dt2, dp, p, coef, work)
         apply_shift(x, idx, work)
-        step_max = _max_norm(work, idx)
+        step_max = max_norm(work, idx)
         moved += step_max
         drift += step_max
         # cut after the first sweep unless cut already, and again once a pair may have closed in
