@@ -33,8 +33,9 @@ omega < 2 / lambda_max(D^-1 A); the diagonal misses more of the off-diagonal cou
 disordered the particles are, so the configured omega is a ceiling and the loop lowers it when
 the max error stops improving (OMEGA_PATIENCE, OMEGA_BACKOFF; measured in docs/method.md).
 The diagonal is formed in the first sweep's density pass and kept while the particles have moved
-less than DIAG_MOVE h since (measured on the same states of the collision, dam break and film:
-the same sweeps as forming it every sweep), so the later density passes sum W alone; the shift
+less than DIAG_MOVE h since (bounded by the sum of each sweep's largest move; measured on the
+same states of the collision, dam break, tank and film: the same sweeps to 0.3 % as forming it
+every sweep, docs/method.md), so the later density passes sum W alone; the shift
 pass reads dp/rho^2 per particle (:func:`shift_coefficients`) instead of forming it per pair.
 Every pass runs over an index list of the liquid particles (and of the walls next to them), not
 over all particles skipping the walls: prange splits its range statically, and where the liquid
@@ -231,7 +232,7 @@ OMEGA_PATIENCE = 3    # sweeps without a new lowest max error before omega is lo
 OMEGA_BACKOFF = 0.7   # factor omega is lowered by
 OMEGA_MIN = 0.05      # and never goes below this
 OMEGA_RECOVER = 1.003 # per step, the next step's start relaxation regrows by this factor (step.advance)
-DIAG_MOVE = 0.002     # the Jacobi diagonal is formed again once the particles moved this many h since
+DIAG_MOVE = 0.02      # the Jacobi diagonal is formed again once the particles moved this many h since
 TRIM_MARGIN = 0.05    # the sweeps run over lists cut to (2 + TRIM_MARGIN) h, cut again once the particles moved half that
 
 
