@@ -231,9 +231,16 @@ def apply_shift(x, idx, s):
 OMEGA_PATIENCE = 3    # sweeps without a new lowest max error before omega is lowered
 OMEGA_BACKOFF = 0.7   # factor omega is lowered by
 OMEGA_MIN = 0.05      # and never goes below this
+OMEGA_REVERT = 2.0    # a stall whose max error has grown past this many times the best goes back to the best sweep
 OMEGA_RECOVER = 1.003 # per step, the next step's start relaxation regrows by this factor (step.advance)
 DIAG_MOVE = 0.02      # the Jacobi diagonal is formed again once the particles moved this many h since
 TRIM_MARGIN = 0.05    # the sweeps run over lists cut to (2 + TRIM_MARGIN) h, cut again once the particles moved half that
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def scale_increments(dp, f):
+    for a in prange(dp.shape[0]):
+        dp[a] *= f
 
 
 @njit(cache=True)
@@ -302,10 +309,11 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
     With ``warm_start`` the increments add to the pressure already in ``p`` (the previous step's
     P, whose gradient the predictor has applied: see :func:`pressure_predictor`); otherwise P
     starts from zero.  ``omega`` is the relaxation to start from; it is lowered (by OMEGA_BACKOFF)
-    whenever the max error has not improved for OMEGA_PATIENCE sweeps, and the iteration then goes
-    on from the sweep that reached the lowest max error (positions and pressures kept in
-    ``x_keep``/``p_keep``, (n, 3) and (n,) work arrays), not from the state the unstable sweeps
-    left.  Returns (sweeps, max
+    whenever the max error has not improved for OMEGA_PATIENCE sweeps; if it has grown past
+    OMEGA_REVERT times the lowest, the iteration then goes on from the sweep that reached the
+    lowest (positions and pressures kept in ``x_keep``/``p_keep``, (n, 3) and (n,) work arrays),
+    not from the state the unstable sweeps left.  A step stopped by ``max_iter`` leaves that best
+    state too.  Returns (sweeps, max
     density error, converged, the relaxation reached).  On return ``rho`` is the summation
     density at the corrected positions and ``p`` the pressure P.  ``liquid_w``: walls.liquid_weight
     of ``phase``.
@@ -370,17 +378,24 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
         if stalled >= OMEGA_PATIENCE and w > OMEGA_MIN:
             # no progress for OMEGA_PATIENCE sweeps: omega is above the stability limit of the
             # Jacobi iteration here (the diagonal misses the off-diagonal coupling of a
-            # disordered neighbourhood), so a local mode grows; relax less from now on, from the
-            # best state (its density and increments are formed again by the next pass)
-            w = max(w * OMEGA_BACKOFF, OMEGA_MIN)
+            # disordered neighbourhood), so a local mode grows; relax less from now on
+            w_new = max(w * OMEGA_BACKOFF, OMEGA_MIN)
             stalled = 0
-            start, nbr, drift = _go_back(x, p, idx, widx, x_keep, p_keep, start, nbr, full_start, full_nbr, cut,
-                                         drift + since_kept, r_trim, trim_margin * h, box)
-            moved += since_kept   # going back is a move too, for the diagonal
-            since_kept = 0.0
-            body = kept_body
-            best = np.inf
-            continue
+            if emax <= OMEGA_REVERT * best:
+                # the max error only hovers (one stubborn particle): go on from here
+                scale_increments(dp, w_new / w)
+                w = w_new
+            else:
+                # it grows: go on from the best state (its density and increments are formed
+                # again by the next pass), not from what the unstable sweeps left
+                w = w_new
+                start, nbr, drift = _go_back(x, p, idx, widx, x_keep, p_keep, start, nbr, full_start, full_nbr, cut,
+                                             drift + since_kept, r_trim, trim_margin * h, box)
+                moved += since_kept   # going back is a move too, for the diagonal
+                since_kept = 0.0
+                body = kept_body
+                best = np.inf
+                continue
         wall_increment(x, liquid_w, start, nbr, widx, h, sigma, box, rho0, g, body, dp, p)
         body = False
         shift(x, m, phase, start, nbr, idx, widx, h, sigma_g, box, rho0, rho, dt2, dp, p, coef, work)
