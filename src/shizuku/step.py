@@ -73,8 +73,6 @@ class Workspace:
         self.vg = np.zeros((n, 3))
         self.dp = np.zeros(n)
         self.diag = np.zeros(n)                   # the Jacobi diagonal D of the step (pressure_correction)
-        self.x_keep = np.zeros((n, 3))            # positions and pressures of the correction's best sweep
-        self.p_keep = np.zeros(n)
         self.coef = np.zeros(n)                   # dp / rho^2 per particle (pressure_correction.shift)
         self.err = np.zeros(n)
         self.q = np.zeros(n)                      # m / rho per particle (viscosity.apply_viscosity)
@@ -174,7 +172,7 @@ def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=N
         sigma=par.sigma, sigma_g=par.sigma_g, box=par.box, rho0=par.rho0, g=par.gravity, rho=s.rho, p=s.p, dt=dt,
         omega=min(par.omega, ws.omega), d_uniform=par.d_uniform,
         tol=par.tol, max_iter=par.max_iter, warm_start=par.warm_start, dp=ws.dp, err=ws.err, work=ws.vec, p_floor=ws.p_floor,
-        coef=ws.coef, diag=ws.diag, x_keep=ws.x_keep, p_keep=ws.p_keep)
+        coef=ws.coef, diag=ws.diag)
     ws.omega = omega * pressure_correction.OMEGA_RECOVER   # a lowered relaxation regrows step by step
     if guard is not None:
         guard(s)

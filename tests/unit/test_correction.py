@@ -8,15 +8,15 @@ from shizuku.run import Simulation
 from shizuku.state import LIQUID
 
 
-def _correct(sim, omega, tol=1e-3, max_iter=300, **extra):
+def _correct(sim, omega, **extra):
     s, par, ws = sim.state, sim.par, sim.ws
     return pc.correct_positions(
         par.method, x=s.x, m=s.m, phase=s.phase, liquid_w=(s.phase == LIQUID).astype(float), start=sim.nl.start,
         nbr=sim.nl.nbr,
         idx=np.flatnonzero(s.phase == LIQUID), widx=near_walls(s.phase, sim.nl.start, sim.nl.nbr), h=par.h, sigma=par.sigma,
         sigma_g=par.sigma_g, box=par.box, rho0=par.rho0, g=par.gravity, rho=s.rho, p=s.p, dt=1e-3, omega=omega,
-        d_uniform=par.d_uniform, tol=tol, max_iter=max_iter, warm_start=False, dp=ws.dp, err=ws.err, work=ws.vec,
-        p_floor=ws.p_floor, coef=ws.coef, diag=ws.diag, x_keep=ws.x_keep, p_keep=ws.p_keep, **extra)
+        d_uniform=par.d_uniform, tol=1e-3, max_iter=300, warm_start=False, dp=ws.dp, err=ws.err, work=ws.vec,
+        p_floor=ws.p_floor, coef=ws.coef, diag=ws.diag, **extra)
 
 
 def _jittered(cfg, amplitude):
@@ -55,23 +55,3 @@ def test_sweeps_over_cut_lists_equal_sweeps_over_the_full_lists(periodic_cube):
         assert res[0] == ref[0] and res[2]
         assert np.abs(x - x0).max() < 1e-12 * periodic_cube.numerics.dx
         assert np.abs(p - p0).max() < 1e-9 * np.abs(p0).max()
-
-
-def test_a_stalled_iteration_goes_on_from_its_best_sweep(periodic_cube):
-    """Above the stability limit the max error grows; the loop lowers omega and goes on from the
-    sweep that had reached the lowest error, and a correction stopped by its sweep cap leaves
-    that best state (with its summation density), so the error it returns never grows with the
-    cap, and never exceeds the error of the unstable iteration's best sweep."""
-    from shizuku.physics.density import summation_density
-    errs = []
-    for cap in range(0, 16):
-        sim = _jittered(periodic_cube, 0.02)
-        sweeps, err, ok, w = _correct(sim, 1.0, tol=1e-6, max_iter=cap)
-        s, par = sim.state, sim.par
-        rho = s.rho.copy()
-        summation_density(s.x, s.m, s.phase, sim.nl.start, sim.nl.nbr, par.h, par.sigma, par.box, rho)
-        assert np.abs(rho - s.rho).max() < 1e-10 * par.rho0      # the density returned is that of the state left
-        errs.append(err)
-    assert all(b <= a for a, b in zip(errs, errs[1:])), errs
-    assert errs[-1] < errs[0]
-

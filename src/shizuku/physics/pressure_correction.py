@@ -231,7 +231,6 @@ def apply_shift(x, idx, s):
 OMEGA_PATIENCE = 3    # sweeps without a new lowest max error before omega is lowered
 OMEGA_BACKOFF = 0.7   # factor omega is lowered by
 OMEGA_MIN = 0.05      # and never goes below this
-OMEGA_REVERT = 2.0    # a stall whose max error has grown past this many times the best goes back to the best sweep
 OMEGA_RECOVER = 1.003 # per step, the next step's start relaxation regrows by this factor (step.advance)
 DIAG_MOVE = 0.02      # the Jacobi diagonal is formed again once the particles moved this many h since
 TRIM_MARGIN = 0.05    # the sweeps run over lists cut to (2 + TRIM_MARGIN) h, cut again once the particles moved half that
@@ -264,56 +263,16 @@ def _max_over(err, idx):
     return e
 
 
-@njit(parallel=True, fastmath=True, cache=True)
-def keep_state(x, p, idx, widx, x_keep, p_keep, back):
-    """Copy the liquid particles' positions and the liquid and wall pressures into the keep
-    arrays (``back`` False), or back from them (True)."""
-    for i in prange(idx.shape[0]):
-        a = idx[i]
-        if back:
-            x[a, 0] = x_keep[a, 0]
-            x[a, 1] = x_keep[a, 1]
-            x[a, 2] = x_keep[a, 2]
-            p[a] = p_keep[a]
-        else:
-            x_keep[a, 0] = x[a, 0]
-            x_keep[a, 1] = x[a, 1]
-            x_keep[a, 2] = x[a, 2]
-            p_keep[a] = p[a]
-    for i in prange(widx.shape[0]):
-        a = widx[i]
-        if back:
-            p[a] = p_keep[a]
-        else:
-            p_keep[a] = p[a]
-
-
-@njit(cache=True)
-def _go_back(x, p, idx, widx, x_keep, p_keep, start, nbr, full_start, full_nbr, cut, drift, r_trim, margin, box):
-    """Back to the kept state (:func:`keep_state`); ``drift``: the bound on the particles' move
-    since the lists were cut, counting the way back.  The cut lists are cut again from the full
-    ones if a pair may have closed in by ``margin`` / 2 since.  Returns the lists and the drift."""
-    keep_state(x, p, idx, widx, x_keep, p_keep, True)
-    if cut and 2.0 * drift >= margin:
-        start, nbr = trim_lists(x, full_start, full_nbr, r_trim, box)
-        drift = 0.0
-    return start, nbr, drift
-
-
 @njit(cache=True)
 def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigma_g, box, rho0, g, rho, p, dt, omega,
                     particle_diagonal, d_uniform, tol, max_iter, warm_start, dp, err, work, p_floor, coef, diag,
-                    cut_start, cut_nbr, drift0, x_keep, p_keep, diag_move=DIAG_MOVE, trim_margin=TRIM_MARGIN):
+                    cut_start, cut_nbr, drift0, diag_move=DIAG_MOVE, trim_margin=TRIM_MARGIN):
     """The whole iteration, compiled (no Python inside the loop).
 
     With ``warm_start`` the increments add to the pressure already in ``p`` (the previous step's
     P, whose gradient the predictor has applied: see :func:`pressure_predictor`); otherwise P
     starts from zero.  ``omega`` is the relaxation to start from; it is lowered (by OMEGA_BACKOFF)
-    whenever the max error has not improved for OMEGA_PATIENCE sweeps; if it has grown past
-    OMEGA_REVERT times the lowest, the iteration then goes on from the sweep that reached the
-    lowest (positions and pressures kept in ``x_keep``/``p_keep``, (n, 3) and (n,) work arrays),
-    not from the state the unstable sweeps left.  A step stopped by ``max_iter`` leaves that best
-    state too.  Returns (sweeps, max
+    whenever the max error has not improved for OMEGA_PATIENCE sweeps.  Returns (sweeps, max
     density error, converged, the relaxation reached).  On return ``rho`` is the summation
     density at the corrected positions and ``p`` the pressure P.  ``liquid_w``: walls.liquid_weight
     of ``phase``.
@@ -347,9 +306,6 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
     best = np.inf
     stalled = 0
     moved = 0.0
-    body = not warm_start   # the wall pressure's body-force term is still to be added (once, with the whole P)
-    kept_body = body
-    since_kept = 0.0        # largest move of a particle since the kept state (bound)
     while True:
         # the diagonal is formed on the first sweep and again once the particles have moved by
         # DIAG_MOVE h since (a lagged diagonal only scales the increments: the fixed point is the same)
@@ -360,19 +316,10 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
                               particle_diagonal, d_uniform, p_floor, rho, dp, err, diag, fresh)
         emax = _max_over(err, idx)
         if emax <= tol or sweeps >= max_iter:
-            if emax > best:   # not converged: leave the best state reached, with its density
-                start, nbr, drift = _go_back(x, p, idx, widx, x_keep, p_keep, start, nbr, full_start, full_nbr, cut,
-                                             drift + since_kept, r_trim, trim_margin * h, box)
-                density_and_increment(x, m, liquid_w, start, nbr, idx, h, sigma, sigma_g, box, rho0, p, dt2, w,
-                                      particle_diagonal, d_uniform, p_floor, rho, dp, err, diag, False)
-                emax = _max_over(err, idx)
             break
         if emax < best:
             best = emax
             stalled = 0
-            keep_state(x, p, idx, widx, x_keep, p_keep, False)
-            kept_body = body
-            since_kept = 0.0
         else:
             stalled += 1
         if stalled >= OMEGA_PATIENCE and w > OMEGA_MIN:
@@ -380,30 +327,15 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
             # Jacobi iteration here (the diagonal misses the off-diagonal coupling of a
             # disordered neighbourhood), so a local mode grows; relax less from now on
             w_new = max(w * OMEGA_BACKOFF, OMEGA_MIN)
+            scale_increments(dp, w_new / w)
+            w = w_new
             stalled = 0
-            if emax <= OMEGA_REVERT * best:
-                # the max error only hovers (one stubborn particle): go on from here
-                scale_increments(dp, w_new / w)
-                w = w_new
-            else:
-                # it grows: go on from the best state (its density and increments are formed
-                # again by the next pass), not from what the unstable sweeps left
-                w = w_new
-                start, nbr, drift = _go_back(x, p, idx, widx, x_keep, p_keep, start, nbr, full_start, full_nbr, cut,
-                                             drift + since_kept, r_trim, trim_margin * h, box)
-                moved += since_kept   # going back is a move too, for the diagonal
-                since_kept = 0.0
-                body = kept_body
-                best = np.inf
-                continue
-        wall_increment(x, liquid_w, start, nbr, widx, h, sigma, box, rho0, g, body, dp, p)
-        body = False
+        wall_increment(x, liquid_w, start, nbr, widx, h, sigma, box, rho0, g, (not warm_start) and sweeps == 0, dp, p)
         shift(x, m, phase, start, nbr, idx, widx, h, sigma_g, box, rho0, rho, dt2, dp, p, coef, work)
         apply_shift(x, idx, work)
         step_max = max_norm(work, idx)
         moved += step_max
         drift += step_max
-        since_kept += step_max
         # cut after the first sweep unless cut already, and again once a pair may have closed in
         # by the margin
         if trim and (not cut or 2.0 * drift >= trim_margin * h):
