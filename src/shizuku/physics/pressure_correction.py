@@ -284,9 +284,10 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
     full lists ``start``/``nbr`` once the particles may have moved trim_margin h / 2 since: no
     pair within 2h is then missing, so the sums have the same terms (equal to round-off: fastmath
     may group them otherwise).  The correction moves a particle by 0.005 h in a median step of
-    the collision and the dam break, 0.11 h at most (measured); the lists' skin is 0.3 h.  On the collided drop (2 threads, best of 10) the
-    cut takes 0.87 ms and leaves 73 % of the entries; the density pass takes 0.93 ms over them
-    against 1.22 ms, the shift pass 1.07 against 1.39 ms."""
+    the collision and the dam break, 0.11 h at most (measured); the lists' skin is 0.3 h.  On the
+    collided drop (2 threads, best of 10) the cut takes 0.87 ms and leaves 73 % of the entries;
+    the density pass takes 0.93 ms over them against 1.22 ms, the shift pass 1.07 against
+    1.39 ms."""
     dt2 = dt * dt
     sweeps = 0
     trim = trim_margin > 0.0
