@@ -79,6 +79,7 @@ class Workspace:
         self.liquid_w = np.zeros(n)               # 1.0 liquid, 0.0 wall or solid (walls.liquid_weight), each step
         self.lam = np.ones(n)                     # smallest eigenvalue of the renormalisation matrix
         self.normal = np.zeros((n, 3))            # outward unit normal (surface particles)
+        self.grad_c = np.zeros((n, 3))            # grad C = sum_b V_b grad W_ab at the step's start (surface.detect)
         self.surface = np.zeros(n, np.int8)       # 1 = free-surface particle
         self.band = np.zeros(n, np.int8)          # kernel supports to the free surface (surface.surface_band)
         self.p_floor = np.zeros(n)                # lower bound of P [Pa] (0, or gamma kappa < 0 under a concave surface)
@@ -144,7 +145,7 @@ def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=N
     #    shifting only; ws.band is computed BAND_HOPS supports deep, as shifting reads it)
     if tension is not None or par.shifting != "none":
         surface.detect(s.x, s.m, s.rho, s.phase, near.start, near.nbr, par.h, par.sigma_g, par.box, par.rho0, ws.lam,
-                       ws.normal, ws.surface, idx=ws.liquid)
+                       ws.normal, ws.surface, idx=ws.liquid, grad_c=ws.grad_c)
         surface.surface_band(s.x, s.phase, near.start, near.nbr, par.h, par.box, ws.surface, shifting.BAND_HOPS, ws.band)
     # 1. external forces (and, incremental scheme, the previous step's pressure gradient), then the
     #    inertial move

@@ -81,17 +81,19 @@ def solve_sym3(a00, a01, a02, a11, a12, a22, b0, b1, b2):
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def renormalisation(x, m, rho, phase, start, nbr, idx, h, sigma_g, box, rho0, lam, normal):
+def renormalisation(x, m, rho, phase, start, nbr, idx, h, sigma_g, box, rho0, lam, normal, grad_c):
     """lambda_a = min eigenvalue of B_a and the renormalised outward normal n_a (eqs. 3 and 5) for
-    the liquid particles ``idx``; 1 and 0 for the others."""
+    the liquid particles ``idx``; 1 and 0 for the others.  ``grad_c`` receives grad C_a =
+    sum_b V_b grad_a W_ab (into the liquid; 0 for the others), which the CSF force reuses
+    (surface_tension.csf_acceleration)."""
     n = x.shape[0]
     r2max = 4.0 * h * h
     for a in prange(n):
         if phase[a] != LIQUID:
             lam[a] = 1.0
-            normal[a, 0] = 0.0
-            normal[a, 1] = 0.0
-            normal[a, 2] = 0.0
+            for k in range(3):
+                normal[a, k] = 0.0
+                grad_c[a, k] = 0.0
     vol = neighbour_volumes(m, rho, phase, rho0)
     for i in prange(idx.shape[0]):
         a = idx[i]
@@ -121,6 +123,9 @@ def renormalisation(x, m, rho, phase, start, nbr, idx, h, sigma_g, box, rho0, la
             cx += f * dx
             cy += f * dy
             cz += f * dz
+        grad_c[a, 0] = cx
+        grad_c[a, 1] = cy
+        grad_c[a, 2] = cz
         lam[a] = sym3_min_eigenvalue(b00, b01, b02, b11, b12, b22)
         nx, ny, nz = solve_sym3(b00, b01, b02, b11, b12, b22, -cx, -cy, -cz)
         nn = math.sqrt(nx * nx + ny * ny + nz * nz)
@@ -209,12 +214,15 @@ def surface_band(x, phase, start, nbr, h, box, surface, hops, band):
         _band_hop(x, phase, start, nbr, h, box, hop, band)
 
 
-def detect(x, m, rho, phase, start, nbr, h, sigma_g, box, rho0, lam, normal, surface, idx=None):
-    """Both passes: fills lam (smallest eigenvalue of B), normal (outward unit) and surface (0/1).
-    ``idx``: the liquid particles' indices (computed here if not given)."""
+def detect(x, m, rho, phase, start, nbr, h, sigma_g, box, rho0, lam, normal, surface, idx=None, grad_c=None):
+    """Both passes: fills lam (smallest eigenvalue of B), normal (outward unit) and surface (0/1),
+    and ``grad_c`` (N, 3), grad C, if given.  ``idx``: the liquid particles' indices (computed
+    here if not given)."""
     if idx is None:
         idx = np.flatnonzero(phase == LIQUID)
-    renormalisation(x, m, rho, phase, start, nbr, idx, h, sigma_g, box, rho0, lam, normal)
+    if grad_c is None:
+        grad_c = np.empty((x.shape[0], 3))
+    renormalisation(x, m, rho, phase, start, nbr, idx, h, sigma_g, box, rho0, lam, normal, grad_c)
     classify(x, phase, start, nbr, idx, h, box, lam, normal, surface)
 
 

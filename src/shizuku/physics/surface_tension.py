@@ -38,10 +38,9 @@ from functools import lru_cache
 import numpy as np
 from numba import njit, prange
 
-from ..kernels import dw_over_r, lattice_moments, pair_vector, sigma3d, w
+from ..kernels import lattice_moments, pair_vector, sigma3d, w
 from ..neighbors import build_lists, list_component_roots, sort_order
 from ..state import LIQUID
-from .density import neighbour_volumes
 from . import curvature, wetting
 
 
@@ -107,12 +106,15 @@ def smooth_on_surface(xs, start, nbr, h, sigma, box, kappa_raw, okf, kappa):
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def csf_acceleration(x, m, rho, phase, start, nbr, idx, h, sigma, sigma_g, box, rho0, gamma, s0, kappa_p, is_surf,
-                     kappa_own, kappa_band, acc):
-    """acc_a = gamma kappa_a grad C_a / (s0 rho_a) for liquid a; kappa_a from the surface particles
-    within 2h (kappa_p, valid where is_surf, 0 elsewhere).  Walls and solids count in C (perfect
-    wetting).  The surface particles' weights are summed as W_ab * [b is a surface particle],
-    a float mask, not behind a test of is_surf[b] in the loop (which kept it from vectorising)."""
+def csf_acceleration(x, rho, start, nbr, idx, h, sigma, box, gamma, s0, kappa_p, is_surf, kappa_own, grad_c,
+                     kappa_band, acc):
+    """acc_a = gamma kappa_a grad C_a / (s0 rho_a) for the liquid particles ``idx`` within 2h of a
+    surface particle (surface.surface_band <= 1: elsewhere kappa_a has no term and acc_a = 0);
+    kappa_a from the surface particles within 2h (kappa_p, valid where is_surf, 0 elsewhere).
+    ``grad_c``: grad C_a = sum_b V_b grad_a W_ab with walls and solids counted (perfect wetting),
+    as the free-surface detection formed it at these positions (surface.renormalisation).  The
+    surface particles' weights are summed as W_ab * [b is a surface particle], a float mask, not
+    behind a test of is_surf[b] in the loop (which kept it from vectorising)."""
     n = x.shape[0]
     r2max = 4.0 * h * h
     surf_w = np.empty(n)
@@ -122,8 +124,7 @@ def csf_acceleration(x, m, rho, phase, start, nbr, idx, h, sigma, sigma_g, box, 
         acc[a, 2] = 0.0
         kappa_band[a] = 0.0
         surf_w[a] = 1.0 if is_surf[a] else 0.0
-    vol = neighbour_volumes(m, rho, phase, rho0)
-    for i in prange(idx.shape[0]):   # the liquid particles ``idx``
+    for i in prange(idx.shape[0]):
         a = idx[i]
         wsum = 0.0
         ksum = 0.0
@@ -131,33 +132,23 @@ def csf_acceleration(x, m, rho, phase, start, nbr, idx, h, sigma, sigma_g, box, 
             w0 = w(0.0, h, sigma)
             wsum += w0
             ksum += w0 * kappa_p[a]
-        gx = 0.0
-        gy = 0.0
-        gz = 0.0
         for k in range(start[a], start[a + 1]):
             b = nbr[k]
             dx, dy, dz = pair_vector(x, x, a, b, box)
             r2 = dx * dx + dy * dy + dz * dz
-            if r2 >= r2max:
-                continue
-            r = math.sqrt(r2)
-            f = vol[b] * dw_over_r(r, h, sigma_g)
-            # grad_a W_ab = f (x_a - x_b) points from a towards b: into the liquid
-            gx -= f * dx
-            gy -= f * dy
-            gz -= f * dz
-            wt = w(r, h, sigma) * surf_w[b]
-            wsum += wt
-            ksum += wt * kappa_p[b]
+            if r2 < r2max:
+                wt = w(math.sqrt(r2), h, sigma) * surf_w[b]
+                wsum += wt
+                ksum += wt * kappa_p[b]
         if wsum == 0.0:
             continue
         kap = ksum / wsum + kappa_own[a]
         kappa_band[a] = kap
         c = gamma * kap / (s0 * rho[a])
-        # -grad C points out of the liquid; the force on a convex surface points in: +kappa (grad C)
-        acc[a, 0] = -c * gx
-        acc[a, 1] = -c * gy
-        acc[a, 2] = -c * gz
+        # grad C points into the liquid; the force on a convex surface (kappa > 0) points in
+        acc[a, 0] = c * grad_c[a, 0]
+        acc[a, 1] = c * grad_c[a, 1]
+        acc[a, 2] = c * grad_c[a, 2]
 
 
 @njit(parallel=True, fastmath=True, cache=True)
@@ -284,9 +275,10 @@ class SurfaceTension:
         if self.kappa_band is None or self.kappa_band.shape[0] != s.n:
             self.kappa_band = np.zeros(s.n)
         is_surf = (ws.surface != 0) & (s.phase == LIQUID)
-        csf_acceleration(s.x, s.m, s.rho, s.phase, near.start, near.nbr, ws.liquid, par.h, par.sigma, par.sigma_g,
-                         par.box, par.rho0, self.gamma, self.s0, self.kappa, is_surf, self.kappa_bump, self.kappa_band,
-                         ws.vec)
+        # (the band below the surface: the liquid within 2h of a surface particle)
+        shell = ws.liquid[ws.band[ws.liquid] <= 1]
+        csf_acceleration(s.x, s.rho, near.start, near.nbr, shell, par.h, par.sigma, par.box, self.gamma, self.s0,
+                         self.kappa, is_surf, self.kappa_bump, ws.grad_c, self.kappa_band, ws.vec)
         if not any(self.periodic):   # (a body closed through a periodic face is left alone)
             root = list_component_roots(s.x, near.start, near.nbr, s.phase == LIQUID, 2.0 * par.h, par.box)
             remove_net_force(ws.vec, s.m, s.phase, nl.start, nl.nbr, root, ws.liquid, ws.near_walls.shape[0] > 0)
