@@ -402,5 +402,9 @@ def correct_positions(method: str, cut=None, drift=np.inf, **kw):
         cut_start, cut_nbr, drift = kw["start"], kw["nbr"], np.inf
     else:
         cut_start, cut_nbr = cut.start, cut.nbr
+    # (the defaults passed explicitly: called with them omitted, numba's dispatcher missed its
+    # compiled version and resolved the types in Python on every call, ~0.5 ms a step)
+    kw.setdefault("diag_move", DIAG_MOVE)
+    kw.setdefault("trim_margin", TRIM_MARGIN)
     return correction_loop(particle_diagonal=particle_diagonal, cut_start=cut_start, cut_nbr=cut_nbr,
                            drift0=float(drift), **kw)
