@@ -120,21 +120,41 @@ def fit_curvatures(xs, ns, start, nbr, r_fit, box, delta, k1, k2, height, nfit, 
     fit).  On the collided drop (2796 surface particles, 166,000 list entries, 2 threads) the fit
     took 2.21 ms read through an index into all particles, without fastmath and with its 6x6
     system allocated per particle, 1.67 ms so (best of 15; the curvatures agree to 2e-15
-    relative, the well-posed fits are the same)."""
+    relative, the well-posed fits are the same).  The normal equations' 21 moments are summed in
+    scalars rather than into A and b per neighbour: 1.76-1.97 -> 1.33-1.41 ms a step
+    (benchmarks/profile_step.py, 200 steps resumed at t = 2 s, alternating, 2 threads)."""
     r2f = r_fit * r_fit
     m = xs.shape[0]
     chunks = min(m, 64)
     for c in prange(chunks):   # the 6x6 system is allocated once per chunk, not once per particle
         A = np.empty((6, 6))
         b = np.empty(6)
-        phi = np.empty(6)
         for i in range(c * m // chunks, (c + 1) * m // chunks):
             nx, ny, nz = ns[i, 0], ns[i, 1], ns[i, 2]
             t1x, t1y, t1z, t2x, t2y, t2z = tangents(nx, ny, nz)
-            A[:, :] = 0.0
-            b[:] = 0.0
-            # the particle itself, weight 1
-            A[0, 0] += 1.0
+            # the normal equations' sums as scalars (the weighted moments of 1, u, v, u^2, uv, v^2
+            # up to 4th order, and of w times the basis): kept in registers, not in A and b
+            s0 = 1.0   # the particle itself, weight 1 (u = v = w = 0)
+            su = 0.0
+            sv = 0.0
+            suu = 0.0
+            suv = 0.0
+            svv = 0.0
+            suuu = 0.0
+            suuv = 0.0
+            suvv = 0.0
+            svvv = 0.0
+            s4uuuu = 0.0
+            s4uuuv = 0.0
+            s4uuvv = 0.0
+            s4uvvv = 0.0
+            s4vvvv = 0.0
+            bw = 0.0
+            bu = 0.0
+            bv = 0.0
+            buu = 0.0
+            buv = 0.0
+            bvv = 0.0
             count = 0
             for k in range(start[i], start[i + 1]):
                 j = nbr[k]
@@ -150,18 +170,61 @@ def fit_curvatures(xs, ns, start, nbr, r_fit, box, delta, k1, k2, height, nfit, 
                 wv = (nx * dx + ny * dy + nz * dz) / r_fit
                 q = 1.0 - r2 / r2f
                 wt = q * q
-                phi[0] = 1.0
-                phi[1] = u
-                phi[2] = v
-                phi[3] = u * u
-                phi[4] = u * v
-                phi[5] = v * v
-                for p in range(6):
-                    fp = wt * phi[p]
-                    b[p] += fp * wv
-                    for s in range(p, 6):
-                        A[p, s] += fp * phi[s]
+                wtu = wt * u
+                wtv = wt * v
+                wtuu = wtu * u
+                wtuv = wtu * v
+                wtvv = wtv * v
+                s0 += wt
+                su += wtu
+                sv += wtv
+                suu += wtuu
+                suv += wtuv
+                svv += wtvv
+                suuu += wtuu * u
+                suuv += wtuu * v
+                suvv += wtuv * v
+                svvv += wtvv * v
+                s4uuuu += wtuu * u * u
+                s4uuuv += wtuu * u * v
+                s4uuvv += wtuu * v * v
+                s4uvvv += wtuv * v * v
+                s4vvvv += wtvv * v * v
+                bw += wt * wv
+                bu += wtu * wv
+                bv += wtv * wv
+                buu += wtuu * wv
+                buv += wtuv * wv
+                bvv += wtvv * wv
                 count += 1
+            # A[p, s] = sum wt phi_p phi_s over phi = (1, u, v, u^2, uv, v^2)
+            A[0, 0] = s0
+            A[0, 1] = su
+            A[0, 2] = sv
+            A[0, 3] = suu
+            A[0, 4] = suv
+            A[0, 5] = svv
+            A[1, 1] = suu
+            A[1, 2] = suv
+            A[1, 3] = suuu
+            A[1, 4] = suuv
+            A[1, 5] = suvv
+            A[2, 2] = svv
+            A[2, 3] = suuv
+            A[2, 4] = suvv
+            A[2, 5] = svvv
+            A[3, 3] = s4uuuu
+            A[3, 4] = s4uuuv
+            A[3, 5] = s4uuvv
+            A[4, 4] = s4uuvv
+            A[4, 5] = s4uvvv
+            A[5, 5] = s4vvvv
+            b[0] = bw
+            b[1] = bu
+            b[2] = bv
+            b[3] = buu
+            b[4] = buv
+            b[5] = bvv
             nfit[i, 0] = nx
             nfit[i, 1] = ny
             nfit[i, 2] = nz
