@@ -403,7 +403,8 @@ def correct_positions(method: str, cut=None, drift=np.inf, **kw):
     else:
         cut_start, cut_nbr = cut.start, cut.nbr
     # (the defaults passed explicitly: called with them omitted, numba's dispatcher missed its
-    # compiled version and resolved the types in Python on every call, ~0.5 ms a step)
+    # compiled version and typed all 34 arguments in Python on every call: 1.2-2.1 ms a step on
+    # the collided drop, docs/method.md)
     kw.setdefault("diag_move", DIAG_MOVE)
     kw.setdefault("trim_margin", TRIM_MARGIN)
     return correction_loop(particle_diagonal=particle_diagonal, cut_start=cut_start, cut_nbr=cut_nbr,

@@ -269,7 +269,9 @@ class SurfaceTension:
     def accelerate(self, s, nl, ws, par, dt, near=None):
         """v += dt f / rho on the liquid (step 1 of the pipeline); sets the pressure floor ws.p_floor.
         ``near``: the lists ``nl`` cut to the support at the current positions (NeighborList.cut),
-        for the pair loops (the same pairs); a body touches a wall where a wall is in ``nl``."""
+        for the pair loops (the same pairs); a body touches a wall where a wall is in ``nl``.  Reads
+        ws.grad_c and ws.band, which the free-surface detection of the same step formed at these
+        positions over ``near`` (step.advance, stage 0)."""
         near = nl if near is None else near
         self.curvatures(s, ws, par)
         if self.kappa_band is None or self.kappa_band.shape[0] != s.n:
