@@ -266,7 +266,7 @@ def _max_over(err, idx):
 @njit(cache=True)
 def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigma_g, box, rho0, g, rho, p, dt, omega,
                     particle_diagonal, d_uniform, tol, max_iter, warm_start, dp, err, work, p_floor, coef, diag,
-                    cut_start, cut_nbr, drift0, diag_move=DIAG_MOVE, trim_margin=TRIM_MARGIN):
+                    cut_start, cut_nbr, drift0, diag_move, trim_margin):
     """The whole iteration, compiled (no Python inside the loop).
 
     With ``warm_start`` the increments add to the pressure already in ``p`` (the previous step's
@@ -275,7 +275,8 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
     whenever the max error has not improved for OMEGA_PATIENCE sweeps.  Returns (sweeps, max
     density error, converged, the relaxation reached).  On return ``rho`` is the summation
     density at the corrected positions and ``p`` the pressure P.  ``liquid_w``: walls.liquid_weight
-    of ``phase``.
+    of ``phase``.  ``diag_move``: the Jacobi diagonal is formed again once the particles have moved
+    this many h since (DIAG_MOVE, supplied by :func:`correct_positions` with ``trim_margin``).
 
     The passes run over the lists cut to (2 + ``trim_margin``) h (neighbors.trim_lists; 0: over
     ``start``/``nbr`` as given): ``cut_start``/``cut_nbr``, cut so by the caller at positions the
@@ -402,9 +403,9 @@ def correct_positions(method: str, cut=None, drift=np.inf, **kw):
         cut_start, cut_nbr, drift = kw["start"], kw["nbr"], np.inf
     else:
         cut_start, cut_nbr = cut.start, cut.nbr
-    # (the defaults passed explicitly: called with them omitted, numba's dispatcher missed its
-    # compiled version and typed all 34 arguments in Python on every call: 1.2-2.1 ms a step on
-    # the collided drop, docs/method.md)
+    # (the compiled loop has no defaults: with two of them omitted, numba's dispatcher missed its
+    # compiled version and typed all 34 arguments in Python on every call, 1.2-2.1 ms a step on
+    # the collided drop, docs/method.md; they are supplied here)
     kw.setdefault("diag_move", DIAG_MOVE)
     kw.setdefault("trim_margin", TRIM_MARGIN)
     return correction_loop(particle_diagonal=particle_diagonal, cut_start=cut_start, cut_nbr=cut_nbr,
