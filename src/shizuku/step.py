@@ -54,6 +54,8 @@ class Params:
     w_dx: float = 1.0          # W(dx) [1/m^3], reference of the anti-clumping term
     mcg: float = 0.0           # share of the MCG form in the viscous term (viscosity.mcg_weight; 0 = Morris')
     xi: float = 5.0            # Monaghan-Cleary-Gingold coefficient on the lattice (kernels.mcg_moment)
+    acceleration: str = "none"  # registry name, see physics.pressure_correction.ACCELERATIONS
+    spectral_radius: float = 0.0  # of the relaxed Jacobi iteration, sets the Chebyshev weights
 
 
 @dataclass
@@ -72,6 +74,7 @@ class Workspace:
         self.vec = np.zeros((n, 3))
         self.vg = np.zeros((n, 3))
         self.dp = np.zeros(n)
+        self.dp_prev = np.zeros(n)                # the previous sweep's increments (Chebyshev acceleration)
         self.diag = np.zeros(n)                   # the Jacobi diagonal D of the step (pressure_correction)
         self.coef = np.zeros(n)                   # dp / rho^2 per particle (pressure_correction.shift)
         self.err = np.zeros(n)
@@ -168,7 +171,8 @@ def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=N
     # 3. position correction until the density is uniform; P accumulates in s.p
     ws.x_pred[:] = s.x
     sweeps, err, ok, omega = pressure_correction.correct_positions(
-        par.method, cut=moved, drift=drift, x=s.x, m=s.m, phase=s.phase, liquid_w=ws.liquid_w, start=start, nbr=nbr,
+        par.method, cut=moved, drift=drift, acceleration=par.acceleration, spectral_radius=par.spectral_radius,
+        prev=ws.dp_prev, x=s.x, m=s.m, phase=s.phase, liquid_w=ws.liquid_w, start=start, nbr=nbr,
         idx=ws.liquid, widx=ws.near_walls, h=par.h,
         sigma=par.sigma, sigma_g=par.sigma_g, box=par.box, rho0=par.rho0, g=par.gravity, rho=s.rho, p=s.p, dt=dt,
         omega=min(par.omega, ws.omega), d_uniform=par.d_uniform,

@@ -55,3 +55,52 @@ def test_sweeps_over_cut_lists_equal_sweeps_over_the_full_lists(periodic_cube):
         assert res[0] == ref[0] and res[2]
         assert np.abs(x - x0).max() < 1e-12 * periodic_cube.numerics.dx
         assert np.abs(p - p0).max() < 1e-9 * np.abs(p0).max()
+
+
+def test_chebyshev_weights_follow_the_chebyshev_polynomials():
+    """om_{k+1} = 2 T_k(1/r) / (r T_{k+1}(1/r)) (Golub & Varga 1961), the closed form of the
+    recurrence chebyshev_weight implements; om -> 2 / (1 + sqrt(1 - r^2))."""
+    from numpy.polynomial import chebyshev as C
+    for r in (0.5, 0.8, 0.95):
+        mu = 1.0 / r
+        om = 1.0
+        for k in range(1, 80):
+            om = pc.chebyshev_weight(k, r, om)
+            t_k, t_k1 = C.chebval(mu, [0] * k + [1]), C.chebval(mu, [0] * (k + 1) + [1])
+            assert abs(om - 2.0 * t_k / (r * t_k1)) < 1e-12
+        assert abs(om - 2.0 / (1.0 + np.sqrt(1.0 - r * r))) < 1e-9
+    assert pc.chebyshev_weight(0, 0.8, 1.7) == 1.0 and pc.chebyshev_weight(5, 0.0, 1.7) == 1.0
+
+
+def test_chebyshev_increments_against_the_formula():
+    rng = np.random.default_rng(1)
+    n = 50
+    dp, prev, p = rng.normal(size=n), rng.normal(size=n), rng.normal(size=n)
+    floor = np.where(rng.random(n) < 0.5, 0.0, -0.3)
+    idx = np.arange(0, n, 2)
+    want_dp, want_prev = dp.copy(), prev.copy()
+    d = np.maximum(1.6 * dp[idx] + 0.6 * prev[idx], floor[idx] - p[idx])
+    want_dp[idx] = d
+    want_prev[idx] = d
+    pc.chebyshev_increments(idx, dp, prev, p, floor, 1.6)
+    assert np.allclose(dp, want_dp, rtol=1e-14, atol=1e-14) and np.allclose(prev, want_prev, rtol=1e-14, atol=1e-14)
+    assert np.all(p[idx] + dp[idx] >= floor[idx] - 1e-15)
+
+
+def test_chebyshev_acceleration_reaches_the_tolerance_in_fewer_sweeps(periodic_cube):
+    """The accelerated sweeps converge to the same tolerance from P = 0 on a jittered lattice in
+    fewer sweeps (measured: 73 plain, 42 at radius 0.8, 29 at 0.9, omega 0.45), with omega
+    untouched and the density uniform at the end: no particle compressed beyond the tolerance,
+    none that carries pressure expanded beyond it."""
+    plain = _correct(_jittered(periodic_cube, 0.02), 0.45)
+    runs = {}
+    for r in (0.8, 0.9):
+        sim = _jittered(periodic_cube, 0.02)
+        res = _correct(sim, 0.45, acceleration="chebyshev", spectral_radius=r)
+        e = sim.state.rho / sim.par.rho0 - 1.0
+        runs[r] = res
+        assert res[2] and res[1] <= 1e-3 and res[3] == 0.45
+        assert e.max() <= 1e-3 and np.abs(e[sim.state.p > 0.0]).max() <= 1e-3
+    assert plain[2]
+    assert runs[0.8][0] <= 0.7 * plain[0]
+    assert runs[0.9][0] < runs[0.8][0]

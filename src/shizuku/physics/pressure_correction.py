@@ -227,6 +227,37 @@ def apply_shift(x, idx, s):
         x[a, 2] += s[a, 2]
 
 
+@njit(parallel=True, fastmath=True, cache=True)
+def chebyshev_increments(idx, dp, prev, p, p_floor, om):
+    """dp_a <- om dp_a + (om - 1) prev_a, kept at P_a + dp_a >= floor_a;  prev_a <- dp_a, for the
+    liquid particles ``idx`` (om = 1: the plain relaxed Jacobi increment, only kept in ``prev``).
+
+    The Chebyshev semi-iterative step (Golub & Varga 1961, Numer. Math. 3, 147; applied to
+    position-based dynamics by Wang 2015, ACM TOG 34(6) 246, eq. 11) in increments:
+    x_{k+1} = om_{k+1} (x_k + dx_k - x_{k-1}) + x_{k-1}, x = P (the positions move by the shift of
+    the increment, which is linear in it).  :func:`chebyshev_weight` gives om."""
+    for i in prange(idx.shape[0]):
+        a = idx[i]
+        d = om * dp[a] + (om - 1.0) * prev[a]
+        if p[a] + d < p_floor[a]:   # the pressure floor, as for the plain increment
+            d = p_floor[a] - p[a]
+        dp[a] = d
+        prev[a] = d
+
+
+@njit(inline="always", cache=True)
+def chebyshev_weight(k, radius, om):
+    """The Chebyshev weight om of accelerated sweep ``k`` (counted from 0 where the acceleration
+    starts; ``om``: the previous sweep's) for an iteration whose error contracts by ``radius``
+    (its spectral radius) per sweep: om_0 = 1, om_1 = 2 / (2 - radius^2),
+    om_{k+1} = 4 / (4 - radius^2 om_k) (Wang 2015, eq. 12; radius 0: no acceleration)."""
+    if k <= 0 or radius <= 0.0:
+        return 1.0
+    if k == 1:
+        return 2.0 / (2.0 - radius * radius)
+    return 4.0 / (4.0 - radius * radius * om)
+
+
 # divergence safeguard of the Jacobi iteration (correction_loop)
 OMEGA_PATIENCE = 3    # sweeps without a new lowest max error before omega is lowered
 OMEGA_BACKOFF = 0.7   # factor omega is lowered by
@@ -234,6 +265,7 @@ OMEGA_MIN = 0.05      # and never goes below this
 OMEGA_RECOVER = 1.003 # per step, the next step's start relaxation regrows by this factor (step.advance)
 DIAG_MOVE = 0.02      # the Jacobi diagonal is formed again once the particles moved this many h since
 TRIM_MARGIN = 0.05    # the sweeps run over lists cut to (2 + TRIM_MARGIN) h, cut again once the particles moved half that
+CHEBYSHEV_DELAY = 1   # plain sweeps before the Chebyshev acceleration starts (after a lowered omega, too)
 
 
 @njit(parallel=True, fastmath=True, cache=True)
@@ -266,7 +298,7 @@ def _max_over(err, idx):
 @njit(cache=True)
 def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigma_g, box, rho0, g, rho, p, dt, omega,
                     particle_diagonal, d_uniform, tol, max_iter, warm_start, dp, err, work, p_floor, coef, diag,
-                    cut_start, cut_nbr, drift0, diag_move, trim_margin):
+                    cut_start, cut_nbr, drift0, diag_move, trim_margin, radius, prev):
     """The whole iteration, compiled (no Python inside the loop).
 
     With ``warm_start`` the increments add to the pressure already in ``p`` (the previous step's
@@ -308,6 +340,8 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
     best = np.inf
     stalled = 0
     moved = 0.0
+    k0 = CHEBYSHEV_DELAY   # the sweep the acceleration starts from
+    om = 1.0
     while True:
         # the diagonal is formed on the first sweep and again once the particles have moved by
         # DIAG_MOVE h since (a lagged diagonal only scales the increments: the fixed point is the same)
@@ -332,6 +366,10 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
             scale_increments(dp, w_new / w)
             w = w_new
             stalled = 0
+            k0 = sweeps + 1 + CHEBYSHEV_DELAY   # and the acceleration starts over
+        if radius > 0.0:
+            om = chebyshev_weight(sweeps - k0 + 1, radius, om)
+            chebyshev_increments(idx, dp, prev, p, p_floor, om)
         wall_increment(x, liquid_w, start, nbr, widx, h, sigma, box, rho0, g, (not warm_start) and sweeps == 0, dp, p)
         shift(x, m, phase, start, nbr, idx, widx, h, sigma_g, box, rho0, rho, dt2, dp, p, coef, work)
         apply_shift(x, idx, work)
@@ -391,14 +429,26 @@ def lattice_diagonal(h: float, dx: float, sigma_g: float, m: float, rho0: float)
 METHODS = {"particle-diagonal": True, "uniform-diagonal": False}
 
 
-def correct_positions(method: str, cut=None, drift=np.inf, **kw):
+# registry: acceleration name -> whether the sweeps are Chebyshev-accelerated (chebyshev_increments)
+ACCELERATIONS = {"chebyshev": True, "none": False}
+
+
+def correct_positions(method: str, cut=None, drift=np.inf, acceleration="none", spectral_radius=0.0, prev=None, **kw):
     """Run the registered variant ``method``; see :func:`correction_loop` for the arguments.
     ``cut``: the lists cut to (2 + TRIM_MARGIN) h (a NeighborList) at positions the particles have
-    moved at most ``drift`` [m] from since, or None."""
+    moved at most ``drift`` [m] from since, or None.  ``acceleration``: a name in ACCELERATIONS;
+    with "chebyshev" the sweeps are accelerated for the spectral radius ``spectral_radius`` of
+    the relaxed Jacobi iteration, ``prev``: work array (n,) (the previous sweep's increments)."""
     try:
         particle_diagonal = METHODS[method]
     except KeyError:
         raise ValueError(f"unknown position-correction method {method!r}; known: {sorted(METHODS)}") from None
+    try:
+        accelerated = ACCELERATIONS[acceleration]
+    except KeyError:
+        raise ValueError(f"unknown position-correction acceleration {acceleration!r}; known: {sorted(ACCELERATIONS)}") from None
+    if prev is None:
+        prev = np.zeros_like(kw["dp"])
     if cut is None:
         cut_start, cut_nbr, drift = kw["start"], kw["nbr"], np.inf
     else:
@@ -409,4 +459,4 @@ def correct_positions(method: str, cut=None, drift=np.inf, **kw):
     kw.setdefault("diag_move", DIAG_MOVE)
     kw.setdefault("trim_margin", TRIM_MARGIN)
     return correction_loop(particle_diagonal=particle_diagonal, cut_start=cut_start, cut_nbr=cut_nbr,
-                           drift0=float(drift), **kw)
+                           drift0=float(drift), radius=float(spectral_radius) if accelerated else 0.0, prev=prev, **kw)
