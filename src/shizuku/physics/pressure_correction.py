@@ -114,6 +114,13 @@ def density_row(x, m, liquid_w, start, nbr, h, sigma, sigma_g, box, a, r2max, in
     return rho_a, d
 
 
+@njit(inline="always", cache=True)
+def inactive(excess, p_a, floor):
+    """A particle that is not compressed (rho <= rho0) and carries no pressure above its floor
+    gets no increment: P >= floor, a truncated support never pulls particles together."""
+    return excess <= 0.0 and p_a <= floor
+
+
 @njit(parallel=True, fastmath=True, cache=True)
 def density_and_increment(x, m, liquid_w, start, nbr, idx, h, sigma, sigma_g, box, rho0, p, dt2, omega,
                           particle_diagonal, d_uniform, p_floor, rho, dp, err, diag, fresh):
@@ -145,7 +152,7 @@ def density_and_increment(x, m, liquid_w, start, nbr, idx, h, sigma, sigma_g, bo
         excess = rho_a - rho0
         e = excess / rho0
         floor = p_floor[a]
-        if e <= 0.0 and p[a] <= floor:
+        if inactive(excess, p[a], floor):
             err[a] = 0.0
             dp[a] = 0.0
             continue
@@ -228,9 +235,10 @@ def apply_shift(x, idx, s):
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def chebyshev_increments(idx, dp, prev, p, p_floor, om):
+def chebyshev_increments(idx, dp, prev, p, p_floor, rho, rho0, om):
     """dp_a <- om dp_a + (om - 1) prev_a, kept at P_a + dp_a >= floor_a;  prev_a <- dp_a, for the
     liquid particles ``idx`` (om = 1: the plain relaxed Jacobi increment, only kept in ``prev``).
+    An :func:`inactive` particle keeps its increment 0 (and no momentum), as without acceleration.
 
     The Chebyshev semi-iterative step (Golub & Varga 1961, Numer. Math. 3, 147; applied to
     position-based dynamics by Wang 2015, ACM TOG 34(6) 246, eq. 11) in increments:
@@ -238,9 +246,12 @@ def chebyshev_increments(idx, dp, prev, p, p_floor, om):
     the increment, which is linear in it).  :func:`chebyshev_weight` gives om."""
     for i in prange(idx.shape[0]):
         a = idx[i]
-        d = om * dp[a] + (om - 1.0) * prev[a]
-        if p[a] + d < p_floor[a]:   # the pressure floor, as for the plain increment
-            d = p_floor[a] - p[a]
+        if om == 1.0 or inactive(rho[a] - rho0, p[a], p_floor[a]):
+            d = dp[a]
+        else:
+            d = om * dp[a] + (om - 1.0) * prev[a]
+            if p[a] + d < p_floor[a]:   # the pressure floor, as for the plain increment
+                d = p_floor[a] - p[a]
         dp[a] = d
         prev[a] = d
 
@@ -342,6 +353,7 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
     moved = 0.0
     k0 = CHEBYSHEV_DELAY   # the sweep the acceleration starts from
     om = 1.0
+    last = np.inf          # the previous sweep's max error
     while True:
         # the diagonal is formed on the first sweep and again once the particles have moved by
         # DIAG_MOVE h since (a lagged diagonal only scales the increments: the fixed point is the same)
@@ -367,9 +379,16 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
             w = w_new
             stalled = 0
             k0 = sweeps + 1 + CHEBYSHEV_DELAY   # and the acceleration starts over
+        if emax > last:
+            # adaptive restart (O'Donoghue & Candes 2015, Found. Comput. Math. 15, 715): the max
+            # error rose, so the momentum carries an overshoot (typically a large first increment
+            # that resolved a compressed contact: re-applied at om - 1 ~ 0.47 it compresses the
+            # contact again); this sweep's increment is the plain one and the weights start over
+            k0 = sweeps + CHEBYSHEV_DELAY
+        last = emax
         if radius > 0.0:
             om = chebyshev_weight(sweeps - k0 + 1, radius, om)
-            chebyshev_increments(idx, dp, prev, p, p_floor, om)
+            chebyshev_increments(idx, dp, prev, p, p_floor, rho, rho0, om)
         wall_increment(x, liquid_w, start, nbr, widx, h, sigma, box, rho0, g, (not warm_start) and sweeps == 0, dp, p)
         shift(x, m, phase, start, nbr, idx, widx, h, sigma_g, box, rho0, rho, dt2, dp, p, coef, work)
         apply_shift(x, idx, work)
