@@ -78,9 +78,9 @@ class SolverSection(_Section):
         "Solenthaler & Pajarola 2009; closest to the paper's plain iteration)")
     density_tolerance: float = _f(1.0e-3, "-", "converged when max |rho - rho0| / rho0 over compressed or pressurised liquid is below this", gt=0.0, lt=0.5)
     max_iterations: int = _f(100, "-", "iteration cap per step; reaching it is reported in diagnostics", ge=1, le=100000)
-    relaxation: float = _f(0.45, "-", "Jacobi relaxation factor omega of the pressure increment (a ceiling: the loop lowers it where the iteration stalls)", gt=0.0, le=1.0)
+    relaxation: float = _f(0.5, "-", "Jacobi relaxation factor omega of the pressure increment (a ceiling: the loop lowers it where the iteration stalls)", gt=0.0, le=1.0)
     acceleration: Literal["chebyshev", "none"] = _f(
-        "chebyshev", "-", "acceleration of the relaxed Jacobi sweeps: 'chebyshev' (Chebyshev semi-iteration on the "
+        "none", "-", "acceleration of the relaxed Jacobi sweeps: 'chebyshev' (Chebyshev semi-iteration on the "
         "pressure increments, Golub & Varga 1961, as Wang 2015 for position-based dynamics; the same fixed point in "
         "fewer sweeps) or 'none'")
     spectral_radius: float = _f(

@@ -73,18 +73,28 @@ def test_chebyshev_weights_follow_the_chebyshev_polynomials():
 
 
 def test_chebyshev_increments_against_the_formula():
+    """dp <- om dp + (om - 1) prev, P + dp >= floor kept; inactive particles (not compressed, P at
+    or below the floor) keep their plain increment; om = 1 leaves dp as it is; prev <- dp."""
     rng = np.random.default_rng(1)
-    n = 50
+    n = 60
     dp, prev, p = rng.normal(size=n), rng.normal(size=n), rng.normal(size=n)
     floor = np.where(rng.random(n) < 0.5, 0.0, -0.3)
+    rho = 1000.0 + rng.normal(size=n)
     idx = np.arange(0, n, 2)
+    inactive = (rho <= 1000.0) & (p <= floor)
+    assert inactive[idx].any() and (~inactive[idx]).any()
     want_dp, want_prev = dp.copy(), prev.copy()
-    d = np.maximum(1.6 * dp[idx] + 0.6 * prev[idx], floor[idx] - p[idx])
-    want_dp[idx] = d
-    want_prev[idx] = d
-    pc.chebyshev_increments(idx, dp, prev, p, floor, 1.6)
+    d = np.maximum(1.6 * dp + 0.6 * prev, floor - p)
+    d = np.where(inactive, dp, d)
+    want_dp[idx] = d[idx]
+    want_prev[idx] = d[idx]
+    dp0, dp1, prev1 = dp.copy(), dp.copy(), prev.copy()
+    pc.chebyshev_increments(idx, dp, prev, p, floor, rho, 1000.0, 1.6)
     assert np.allclose(dp, want_dp, rtol=1e-14, atol=1e-14) and np.allclose(prev, want_prev, rtol=1e-14, atol=1e-14)
-    assert np.all(p[idx] + dp[idx] >= floor[idx] - 1e-15)
+    active = idx[~inactive[idx]]
+    assert np.all(p[active] + dp[active] >= floor[active] - 1e-15)
+    pc.chebyshev_increments(idx, dp1, prev1, p, floor, rho, 1000.0, 1.0)
+    assert np.array_equal(dp1, dp0) and np.array_equal(prev1[idx], dp0[idx])
 
 
 def test_chebyshev_acceleration_reaches_the_tolerance_in_fewer_sweeps(periodic_cube):
