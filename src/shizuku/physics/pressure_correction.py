@@ -48,6 +48,12 @@ Two registered variants:
   (Solenthaler & Pajarola 2009, ACM TOG 28(3) 40, eq. 8); the paper's plain iteration with a
   fixed stiffness is of this kind.
 
+Registered accelerations (ACCELERATIONS): ``none``, or ``chebyshev`` — the Chebyshev
+semi-iteration on the increments (:func:`chebyshev_increments`, :func:`chebyshev_weight`) for an
+assumed spectral radius of the relaxed Jacobi iteration, restarted where the max error rises
+(measured in docs/method.md: the same tolerance in 25-65 % fewer sweeps; opt-in, as it moves the
+static drop's pressure level by a few per cent).
+
 Each step is incremental (Goda 1979, J. Comput. Phys. 30, 76; as IISPH/DFSPH warm-start): the
 predictor applies the previous step's pressure gradient together with the external forces, at
 the step's start positions, and the iteration only finds the pressure *increment*.  A steady
@@ -320,6 +326,10 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
     density at the corrected positions and ``p`` the pressure P.  ``liquid_w``: walls.liquid_weight
     of ``phase``.  ``diag_move``: the Jacobi diagonal is formed again once the particles have moved
     this many h since (DIAG_MOVE, supplied by :func:`correct_positions` with ``trim_margin``).
+    ``radius``: the spectral radius the Chebyshev weights assume (0: plain relaxed Jacobi);
+    ``prev``: work array (n,), the previous sweep's increments.  The weights start over (a plain
+    sweep, then :func:`chebyshev_weight` from 1) after CHEBYSHEV_DELAY plain sweeps, after a
+    lowered omega, and wherever the max error rose since the previous sweep.
 
     The passes run over the lists cut to (2 + ``trim_margin``) h (neighbors.trim_lists; 0: over
     ``start``/``nbr`` as given): ``cut_start``/``cut_nbr``, cut so by the caller at positions the
