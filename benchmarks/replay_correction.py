@@ -1,0 +1,110 @@
+"""Sweeps per step of position-correction settings replayed on the same states.
+
+    python benchmarks/replay_correction.py droplet-collision --warm 300 --steps 150 \\
+        --variant none:0.5 --variant none:0.45 --variant chebyshev:0.45:0.8
+
+Runs the case (its own settings, or ``--set`` overrides) for ``--warm`` steps (or continues a run
+from its checkpoint with ``--resume DIR``, on a copy: nothing is written there), then for each of
+the next ``--steps`` steps hands the correction's inputs, copied, to every ``--variant``
+(``acceleration:relaxation[:spectral_radius]``, e.g. ``chebyshev:0.45:0.8``) before the step's own
+correction runs. Every variant starts from the same positions, pressures and lists, so the sweep
+counts compare the settings on identical problems; the trajectory is the case's own. Prints the
+mean sweeps per step and the steps at the cap for each variant and for the case's own setting
+(measured with it: docs/method.md, the Chebyshev acceleration's table).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+COPIED = ("x", "rho", "p", "dp", "err", "work", "coef", "diag")   # the arrays the correction writes
+
+
+def parse_variant(text: str) -> dict:
+    parts = text.split(":")
+    if len(parts) not in (2, 3):
+        raise SystemExit(f"--variant {text!r}: expected acceleration:relaxation[:spectral_radius]")
+    v = {"acceleration": parts[0], "omega": float(parts[1])}
+    v["spectral_radius"] = float(parts[2]) if len(parts) == 3 else 0.8
+    return v
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("case", help="built-in case name or TOML file (ignored with --resume)")
+    ap.add_argument("--resume", default=None, help="a run folder: start from its checkpoint (copied) instead")
+    ap.add_argument("--warm", type=int, default=0, help="steps run before the replayed ones")
+    ap.add_argument("--steps", type=int, default=100)
+    ap.add_argument("--variant", action="append", default=[], help="acceleration:relaxation[:spectral_radius]")
+    ap.add_argument("--set", action="append", default=[], help="config override key=value (repeatable)")
+    args = ap.parse_args()
+    variants = [parse_variant(v) for v in args.variant]
+
+    import shizuku
+    from shizuku.config import load_case
+    from shizuku.physics import pressure_correction as pc
+    run = importlib.import_module("shizuku.run")
+    work = None
+    if args.resume:
+        work = Path(tempfile.mkdtemp(prefix="replay-"))
+        for f in ("checkpoint.h5", "config.toml"):
+            shutil.copy(Path(args.resume) / f, work / f)
+        cfg = load_case(work / "config.toml", overrides=args.set)
+        sim = run.Simulation(cfg, work)
+        sim.restore()
+    else:
+        cfg = shizuku.load_case(args.case, overrides=args.set)
+        sim = run.Simulation(cfg, None)
+        sim.initialise()
+    sim.next_output = 1e9
+    for _ in range(args.warm):
+        sim.do_step(1e9)
+
+    own = pc.correct_positions
+    sweeps = np.zeros(len(variants) + 1)
+    capped = np.zeros(len(variants) + 1, int)
+
+    def replay(method, cut=None, drift=np.inf, acceleration="none", spectral_radius=0.0, prev=None, **kw):
+        for j, v in enumerate(variants):
+            k = dict(kw)
+            for name in COPIED:
+                k[name] = kw[name].copy()
+            k["omega"] = v["omega"]
+            r = own(method, cut=cut, drift=drift, acceleration=v["acceleration"],
+                    spectral_radius=v["spectral_radius"], prev=np.zeros_like(kw["dp"]), **k)
+            sweeps[j] += r[0]
+            capped[j] += not r[2]
+        r = own(method, cut=cut, drift=drift, acceleration=acceleration, spectral_radius=spectral_radius,
+                prev=prev, **kw)
+        sweeps[-1] += r[0]
+        capped[-1] += not r[2]
+        return r
+
+    t0 = sim.t
+    pc.correct_positions = replay
+    try:
+        for _ in range(args.steps):
+            sim.do_step(1e9)
+    finally:
+        pc.correct_positions = own
+        if work is not None:
+            shutil.rmtree(work, ignore_errors=True)
+    s = cfg.solver
+    labels = [f"{v['acceleration']} omega {v['omega']:g}" + (f" radius {v['spectral_radius']:g}"
+              if v["acceleration"] != "none" else "") for v in variants]
+    labels.append(f"case's own: {s.acceleration} omega {s.relaxation:g}"
+                  + (f" radius {s.spectral_radius:g}" if s.acceleration != "none" else ""))
+    print(f"{cfg.case.name}: {args.steps} steps replayed from t = {t0:.4g} s "
+          f"(after {args.warm} warm-up steps)")
+    for lab, sw, c in zip(labels, sweeps, capped):
+        print(f"  {lab:48s} {sw / args.steps:7.2f} sweeps per step, {c} at the cap")
+
+
+if __name__ == "__main__":
+    main()
