@@ -81,24 +81,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("case", help="built-in case name or TOML file")
     ap.add_argument("--from-time", type=float, default=0.0, help="simulated time to run to before timing [s]")
-    ap.add_argument("--resume", default=None, help="a run folder: start from its checkpoint instead")
+    ap.add_argument("--resume", default=None, help="a run folder: start from (a copy of) its checkpoint instead")
     ap.add_argument("--steps", type=int, default=30)
     ap.add_argument("--set", nargs="*", default=[], help="config overrides key=value")
     args = ap.parse_args()
 
-    import shizuku
-    run = importlib.import_module("shizuku.run")
-    if args.resume:
-        from pathlib import Path
-        from shizuku.config import load_case
-        cfg = load_case(Path(args.resume) / "config.toml")
-        sim = run.Simulation(cfg, Path(args.resume))
-        sim.restore()
-    else:
-        cfg = shizuku.load_case(args.case, overrides=args.set)
-        sim = run.Simulation(cfg, None)
-        sim.initialise()
-    sim.next_output = 1e9
+    from _start import start_simulation
+    cfg, sim, cleanup = start_simulation(args.case, args.resume, args.set)
     end = 1e9
     sim.do_step(end)                               # compile / load the kernels
     while sim.t < args.from_time:
@@ -123,6 +112,7 @@ def main() -> None:
             if parent is None:
                 top += times[label]
     print(f"{'(not attributed)':34s} {1e3 * (total - top) / n:8.2f}")
+    cleanup()
 
 
 if __name__ == "__main__":

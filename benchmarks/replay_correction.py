@@ -16,10 +16,6 @@ mean sweeps per step and the steps at the cap for each variant and for the case'
 from __future__ import annotations
 
 import argparse
-import importlib
-import shutil
-import tempfile
-from pathlib import Path
 
 import numpy as np
 
@@ -46,23 +42,9 @@ def main() -> None:
     args = ap.parse_args()
     variants = [parse_variant(v) for v in args.variant]
 
-    import shizuku
-    from shizuku.config import load_case
     from shizuku.physics import pressure_correction as pc
-    run = importlib.import_module("shizuku.run")
-    work = None
-    if args.resume:
-        work = Path(tempfile.mkdtemp(prefix="replay-"))
-        for f in ("checkpoint.h5", "config.toml"):
-            shutil.copy(Path(args.resume) / f, work / f)
-        cfg = load_case(work / "config.toml", overrides=args.set)
-        sim = run.Simulation(cfg, work)
-        sim.restore()
-    else:
-        cfg = shizuku.load_case(args.case, overrides=args.set)
-        sim = run.Simulation(cfg, None)
-        sim.initialise()
-    sim.next_output = 1e9
+    from _start import start_simulation
+    cfg, sim, cleanup = start_simulation(args.case, args.resume, args.set)
     for _ in range(args.warm):
         sim.do_step(1e9)
 
@@ -93,8 +75,7 @@ def main() -> None:
             sim.do_step(1e9)
     finally:
         pc.correct_positions = own
-        if work is not None:
-            shutil.rmtree(work, ignore_errors=True)
+        cleanup()
     s = cfg.solver
     labels = [f"{v['acceleration']} omega {v['omega']:g}" + (f" radius {v['spectral_radius']:g}"
               if v["acceleration"] != "none" else "") for v in variants]
