@@ -26,8 +26,9 @@ def parse_variant(text: str) -> dict:
     parts = text.split(":")
     if len(parts) not in (2, 3):
         raise SystemExit(f"--variant {text!r}: expected acceleration:relaxation[:spectral_radius]")
+    from shizuku.config import SolverSection
     v = {"acceleration": parts[0], "omega": float(parts[1])}
-    v["spectral_radius"] = float(parts[2]) if len(parts) == 3 else 0.8
+    v["spectral_radius"] = float(parts[2]) if len(parts) == 3 else SolverSection.model_fields["spectral_radius"].default
     return v
 
 
