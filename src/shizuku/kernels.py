@@ -24,26 +24,30 @@ INV_PI = 1.0 / math.pi
 
 @njit(inline="always", fastmath=True, cache=True)
 def w(r, h, sigma):
-    """Kernel value W(r) [1/m^3]; ``sigma`` = normalisation (1/(pi h^3), optionally / S)."""
+    """Kernel value W(r) [1/m^3]; ``sigma`` = normalisation (1/(pi h^3), optionally / S).
+
+    Evaluated without a branch as sigma/4 [(2 - q)_+^3 - 4 (1 - q)_+^3] (the same polynomial
+    pieces; (y)_+ = max(y, 0)), so that it is 0 beyond the support by itself and a pair loop
+    needs no test of the distance: LLVM makes the maxima selects.  Measured on the dam break's
+    lists (2 threads, best of 5 x 30): a pass summing m W 0.673 -> 0.593 ms over the lists cut to
+    2h, 0.907 -> 0.814 ms over the whole lists (2.3 h) without the distance test, against the
+    piecewise form behind it (docs/method.md, "Branch-free kernels")."""
     q = r / h
-    if q < 1.0:
-        return sigma * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
-    if q < 2.0:
-        t = 2.0 - q
-        return sigma * 0.25 * t * t * t
-    return 0.0
+    t2 = max(2.0 - q, 0.0)
+    t1 = max(1.0 - q, 0.0)
+    return sigma * 0.25 * (t2 * t2 * t2 - 4.0 * t1 * t1 * t1)
 
 
 @njit(inline="always", fastmath=True, cache=True)
 def dw_over_r(r, h, sigma):
-    """(dW/dr) / r [1/m^5], so that grad_a W_ab = dw_over_r * (x_a - x_b).  Finite as r -> 0."""
+    """(dW/dr) / r [1/m^5], so that grad_a W_ab = dw_over_r * (x_a - x_b).  Finite as r -> 0
+    (the inner piece sigma (-3 + 9/4 q) / h^2 has no 1/r), 0 beyond the support; both pieces are
+    formed and one selected, without a branch (see :func:`w`)."""
     q = r / h
-    if q < 1.0:
-        return sigma * (-3.0 + 2.25 * q) / (h * h)
-    if q < 2.0:
-        t = 2.0 - q
-        return -sigma * 0.75 * t * t / (h * r) if r > 0.0 else 0.0
-    return 0.0
+    t2 = max(2.0 - q, 0.0)
+    inner = sigma * (-3.0 + 2.25 * q) / (h * h)
+    outer = -sigma * 0.75 * t2 * t2 / (h * max(r, h))   # (r >= h wherever it is selected)
+    return inner if q < 1.0 else outer
 
 
 def sigma3d(h: float) -> float:

@@ -72,3 +72,28 @@ def test_gradient_of_linear_field_on_lattice():
     f = _grad_factors(r, hf, sig_g)
     grad = ((d @ c)[:, None] * f[:, None] * (-d)).sum(axis=0)
     assert np.allclose(grad, c, rtol=1e-10, atol=1e-12)
+
+
+def _piecewise(r, h, sig):
+    """The M4 kernel and (dW/dr)/r written piece by piece, as in Monaghan & Lattanzio 1985."""
+    q = r / h
+    if q < 1.0:
+        return sig * (1 - 1.5 * q * q + 0.75 * q ** 3), sig * (-3.0 + 2.25 * q) / h ** 2
+    if q < 2.0:
+        return sig * 0.25 * (2 - q) ** 3, -sig * 0.75 * (2 - q) ** 2 / (h * r)
+    return 0.0, 0.0
+
+
+def test_branch_free_forms_equal_the_pieces_and_vanish_beyond_the_support():
+    """kernels.w and dw_over_r are evaluated without branches (the pair loops do not test the
+    distance, relying on them being exactly 0 past 2h); they must equal the piecewise formulas,
+    be finite at r = 0 and be exactly 0 at and beyond 2h."""
+    h, sig = 1.2e-4, sigma3d(1.2e-4)
+    r = np.concatenate([np.linspace(0.0, 2.6 * h, 2601), [h, 2 * h, 1e-20, 10 * h]])
+    for ri in r:
+        wp, gp = _piecewise(ri, h, sig)
+        assert w(ri, h, sig) == pytest.approx(wp, rel=1e-12, abs=1e-12 * sig)
+        assert dw_over_r(ri, h, sig) == pytest.approx(gp, rel=1e-12, abs=1e-12 * sig / h ** 2)
+        if ri >= 2 * h:
+            assert w(ri, h, sig) == 0.0 and dw_over_r(ri, h, sig) == 0.0
+    assert math.isfinite(dw_over_r(0.0, h, sig)) and w(0.0, h, sig) == sig

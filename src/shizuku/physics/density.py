@@ -37,15 +37,14 @@ def neighbour_volumes(m, rho, phase, rho0):
 
 
 @njit(inline="always", fastmath=True, cache=True)
-def density_at(x, m, start, nbr, h, sigma, box, a, r2max):
-    """rho_a = m_a W(0) + sum_b m_b W_ab over a's neighbour list (eq. 1)."""
+def density_at(x, m, start, nbr, h, sigma, box, a):
+    """rho_a = m_a W(0) + sum_b m_b W_ab over a's neighbour list (eq. 1).  No test of the distance:
+    W is 0 beyond the support by itself (kernels.w), so list entries past it add 0."""
     s = density_pair(m[a], 0.0, h, sigma)
     for k in range(start[a], start[a + 1]):
         b = nbr[k]
         dx, dy, dz = pair_vector(x, x, a, b, box)
-        r2 = dx * dx + dy * dy + dz * dz
-        if r2 < r2max:
-            s += density_pair(m[b], np.sqrt(r2), h, sigma)
+        s += density_pair(m[b], np.sqrt(dx * dx + dy * dy + dz * dz), h, sigma)
     return s
 
 
@@ -53,8 +52,7 @@ def density_at(x, m, start, nbr, h, sigma, box, a, r2max):
 def summation_density(x, m, phase, start, nbr, h, sigma, box, rho):
     """rho_a = m_a W(0) + sum_b m_b W_ab for every liquid particle (eq. 1); others keep rho."""
     n = x.shape[0]
-    r2max = 4.0 * h * h
     for a in prange(n):
         if phase[a] != LIQUID:
             continue
-        rho[a] = density_at(x, m, start, nbr, h, sigma, box, a, r2max)
+        rho[a] = density_at(x, m, start, nbr, h, sigma, box, a)

@@ -100,7 +100,6 @@ def enthalpy_rate(x, m, rho, T, k, cp, phase, wall_fixed, start, nbr, idx, h, si
     are formed once, so that the pair loop reads floats instead of testing phases and dividing
     (measured on the film at t = 0.25 s: 12.3 ms per step before, 9.3 with only the tests gone)."""
     n = x.shape[0]
-    r2max = 4.0 * h * h
     rho_n = np.empty(n)     # the density each particle counts with as a neighbour
     cap = np.empty(n)       # rho C [J/(m^3 K)]
     dif = np.empty(n)       # K / (rho C) [m^2/s]
@@ -121,9 +120,7 @@ def enthalpy_rate(x, m, rho, T, k, cp, phase, wall_fixed, start, nbr, idx, h, si
         for j in range(start[a], start[a + 1]):
             b = nbr[j]
             dx, dy, dz = pair_vector(x, x, a, b, box)
-            r2 = dx * dx + dy * dy + dz * dz
-            if r2 >= r2max:
-                continue
+            r2 = dx * dx + dy * dy + dz * dz   # (no test of it: the gradient is 0 beyond the support)
             rho_b = rho_n[b]
             if harmonic:
                 kab = conductance_harmonic(ka, k[b])

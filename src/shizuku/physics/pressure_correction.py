@@ -81,12 +81,14 @@ def pressure_coefficient(dp, rho):
 
 
 @njit(inline="always", fastmath=True, cache=True)
-def density_row(x, m, liquid_w, start, nbr, h, sigma, sigma_g, box, a, r2max, inv_rho0_2):
+def density_row(x, m, liquid_w, start, nbr, h, sigma, sigma_g, box, a, inv_rho0_2):
     """Summation density rho_a (eq. 1) and the diagonal D_a of the linearised density response
     (module docstring) of liquid particle a, in one neighbour loop.  For D_a, wall neighbours are
     taken to carry dp_a (their extrapolated increment is dominated by the nearest liquid).
     ``liquid_w`` (walls.liquid_weight) splits m_b into its liquid and wall shares without a
-    branch on the neighbour's phase."""
+    branch on the neighbour's phase, and no test of the distance: W and its gradient are 0
+    beyond the support by themselves (kernels.w; measured on the dam break's lists cut to 2h,
+    2 threads: 1.168 -> 1.007 ms a pass)."""
     rho_a = m[a] * w(0.0, h, sigma)
     gx = 0.0   # sum_b m_b grad W_ab, all neighbours
     gy = 0.0
@@ -99,8 +101,6 @@ def density_row(x, m, liquid_w, start, nbr, h, sigma, sigma_g, box, a, r2max, in
         b = nbr[k]
         dx, dy, dz = pair_vector(x, x, a, b, box)
         r2 = dx * dx + dy * dy + dz * dz
-        if r2 >= r2max:
-            continue
         r = np.sqrt(r2)
         mb = m[b]
         ml = mb * liquid_w[b]    # m_b if b is liquid, else 0
@@ -141,18 +141,17 @@ def density_and_increment(x, m, liquid_w, start, nbr, idx, h, sigma, sigma_g, bo
     ``sigma`` normalises W, ``sigma_g`` its gradient (kernels.lattice_moments).  The pass runs
     over an index list, not over all particles skipping the walls, so that the threads share
     the work even where the liquid is a small, contiguous part of a large wall set."""
-    r2max = 4.0 * h * h
     inv_rho0_2 = 1.0 / (rho0 * rho0)
     for i in prange(idx.shape[0]):
         a = idx[i]
         if not particle_diagonal:
-            rho_a = density_at(x, m, start, nbr, h, sigma, box, a, r2max)
+            rho_a = density_at(x, m, start, nbr, h, sigma, box, a)
             d = d_uniform
         elif fresh:
-            rho_a, d = density_row(x, m, liquid_w, start, nbr, h, sigma, sigma_g, box, a, r2max, inv_rho0_2)
+            rho_a, d = density_row(x, m, liquid_w, start, nbr, h, sigma, sigma_g, box, a, inv_rho0_2)
             diag[a] = d
         else:
-            rho_a = density_at(x, m, start, nbr, h, sigma, box, a, r2max)
+            rho_a = density_at(x, m, start, nbr, h, sigma, box, a)
             d = diag[a]
         rho[a] = rho_a
         excess = rho_a - rho0
@@ -173,8 +172,8 @@ def density_and_increment(x, m, liquid_w, start, nbr, idx, h, sigma, sigma_g, bo
 def shift_vectors(x, m, start, nbr, idx, h, sigma_g, box, dt2, coef, out):
     """out_a = -dt^2 sum_b m_b (c_a + c_b) grad_a W_ab  for the liquid particles ``idx``, with
     c = dp / rho^2 per particle (:func:`shift_coefficients`): the eq. (2) pressure-gradient term,
-    1st term, with the pair factor (dp_a/rho_a^2 + dp_b/rho_b^2) (:func:`pressure_coefficient`)."""
-    r2max = 4.0 * h * h
+    1st term, with the pair factor (dp_a/rho_a^2 + dp_b/rho_b^2) (:func:`pressure_coefficient`).
+    (No test of the distance: the gradient is 0 beyond the support, kernels.dw_over_r.)"""
     for i in prange(idx.shape[0]):
         a = idx[i]
         sx = 0.0
@@ -184,10 +183,7 @@ def shift_vectors(x, m, start, nbr, idx, h, sigma_g, box, dt2, coef, out):
         for k in range(start[a], start[a + 1]):
             b = nbr[k]
             dx, dy, dz = pair_vector(x, x, a, b, box)
-            r2 = dx * dx + dy * dy + dz * dz
-            if r2 >= r2max:
-                continue
-            c = (ca + coef[b]) * m[b] * dw_over_r(np.sqrt(r2), h, sigma_g)
+            c = (ca + coef[b]) * m[b] * dw_over_r(np.sqrt(dx * dx + dy * dy + dz * dz), h, sigma_g)
             sx += c * dx
             sy += c * dy
             sz += c * dz

@@ -63,9 +63,9 @@ def concentration_gradient_pair(vb, r, h, sigma, sigma_g, w_dx):
 def shift_vectors(x, m, rho, phase, start, nbr, idx, h, sigma, sigma_g, box, rho0, w_dx, coeff, cap,
                   band, hops, normal, out):
     """out_a = -A h^2 grad C_a beyond the dead zone, tangential within ``hops`` supports of the free
-    surface, |out_a| <= cap."""
+    surface, |out_a| <= cap.  (No test of the distance in the pair loop: W and its gradient are 0
+    beyond the support, kernels.w.)"""
     n = x.shape[0]
-    r2max = 4.0 * h * h
     for a in prange(n):
         out[a, 0] = 0.0
         out[a, 1] = 0.0
@@ -81,10 +81,7 @@ def shift_vectors(x, m, rho, phase, start, nbr, idx, h, sigma, sigma_g, box, rho
         for k in range(start[a], start[a + 1]):
             b = nbr[k]
             dx, dy, dz = pair_vector(x, x, a, b, box)
-            r2 = dx * dx + dy * dy + dz * dz
-            if r2 >= r2max:
-                continue
-            g = concentration_gradient_pair(vol[b], math.sqrt(r2), h, sigma, sigma_g, w_dx)
+            g = concentration_gradient_pair(vol[b], math.sqrt(dx * dx + dy * dy + dz * dz), h, sigma, sigma_g, w_dx)
             gx += g * dx
             gy += g * dy
             gz += g * dz

@@ -85,9 +85,9 @@ def renormalisation(x, m, rho, phase, start, nbr, idx, h, sigma_g, box, rho0, la
     """lambda_a = min eigenvalue of B_a and the renormalised outward normal n_a (eqs. 3 and 5) for
     the liquid particles ``idx``; 1 and 0 for the others.  ``grad_c`` receives grad C_a =
     sum_b V_b grad_a W_ab (into the liquid; 0 for the others), which the CSF force reuses
-    (surface_tension.csf_acceleration)."""
+    (surface_tension.csf_acceleration).  (No test of the distance in the pair loop: the
+    gradient is 0 beyond the support, kernels.dw_over_r.)"""
     n = x.shape[0]
-    r2max = 4.0 * h * h
     for a in prange(n):
         if phase[a] != LIQUID:
             lam[a] = 1.0
@@ -109,10 +109,7 @@ def renormalisation(x, m, rho, phase, start, nbr, idx, h, sigma_g, box, rho0, la
         for k in range(start[a], start[a + 1]):
             b = nbr[k]
             dx, dy, dz = pair_vector(x, x, a, b, box)
-            r2 = dx * dx + dy * dy + dz * dz
-            if r2 >= r2max:
-                continue
-            f = vol[b] * dw_over_r(math.sqrt(r2), h, sigma_g)   # V_b grad_a W_ab = f (x_a - x_b)
+            f = vol[b] * dw_over_r(math.sqrt(dx * dx + dy * dy + dz * dz), h, sigma_g)   # V_b grad_a W_ab = f (x_a - x_b)
             # (x_b - x_a) (x) grad_a W_ab = -f r r^T
             b00 -= f * dx * dx
             b01 -= f * dx * dy

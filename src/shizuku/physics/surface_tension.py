@@ -88,8 +88,8 @@ def smooth_on_surface(xs, start, nbr, h, sigma, box, kappa_raw, okf, kappa):
     (subset_lists: ``xs`` its positions, contiguous).  Read through an index into all particles,
     behind a test of the fit and without fastmath, the loop took 1.40 ms on the collided drop
     (2796 surface particles, 166,000 entries, 2 threads, best of 15); so 0.31 ms (the smoothed
-    curvature agrees to 1e-15 relative)."""
-    r2max = 4.0 * h * h
+    curvature agrees to 1e-15 relative).  (The fit radius exceeds 2h; W is 0 beyond it by itself,
+    kernels.w, so the distance is not tested.)"""
     w0 = w(0.0, h, sigma)
     for i in prange(xs.shape[0]):
         wsum = w0 * okf[i]
@@ -97,11 +97,9 @@ def smooth_on_surface(xs, start, nbr, h, sigma, box, kappa_raw, okf, kappa):
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
             dx, dy, dz = pair_vector(xs, xs, i, j, box)
-            r2 = dx * dx + dy * dy + dz * dz
-            if r2 < r2max:
-                wt = w(math.sqrt(r2), h, sigma) * okf[j]
-                wsum += wt
-                ksum += wt * kappa_raw[j]
+            wt = w(math.sqrt(dx * dx + dy * dy + dz * dz), h, sigma) * okf[j]
+            wsum += wt
+            ksum += wt * kappa_raw[j]
         kappa[i] = ksum / wsum if wsum > 0.0 else 0.0
 
 
@@ -114,9 +112,9 @@ def csf_acceleration(x, rho, start, nbr, idx, h, sigma, box, gamma, s0, kappa_p,
     ``grad_c``: grad C_a = sum_b V_b grad_a W_ab with walls and solids counted (perfect wetting),
     as the free-surface detection formed it at these positions (surface.renormalisation).  The
     surface particles' weights are summed as W_ab * [b is a surface particle], a float mask, not
-    behind a test of is_surf[b] in the loop (which kept it from vectorising)."""
+    behind a test of is_surf[b] in the loop (which kept it from vectorising), and the distance
+    is not tested (W is 0 beyond the support, kernels.w)."""
     n = x.shape[0]
-    r2max = 4.0 * h * h
     surf_w = np.empty(n)
     for a in prange(n):
         acc[a, 0] = 0.0
@@ -135,11 +133,9 @@ def csf_acceleration(x, rho, start, nbr, idx, h, sigma, box, gamma, s0, kappa_p,
         for k in range(start[a], start[a + 1]):
             b = nbr[k]
             dx, dy, dz = pair_vector(x, x, a, b, box)
-            r2 = dx * dx + dy * dy + dz * dz
-            if r2 < r2max:
-                wt = w(math.sqrt(r2), h, sigma) * surf_w[b]
-                wsum += wt
-                ksum += wt * kappa_p[b]
+            wt = w(math.sqrt(dx * dx + dy * dy + dz * dz), h, sigma) * surf_w[b]
+            wsum += wt
+            ksum += wt * kappa_p[b]
         if wsum == 0.0:
             continue
         kap = ksum / wsum + kappa_own[a]

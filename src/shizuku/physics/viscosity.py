@@ -90,7 +90,6 @@ def apply_viscosity(x, v, m, rho, mu, start, nbr, idx, h, sigma, box, dt, acc, v
     work).  Measured (2 threads, 650k-700k list entries): 5.3 -> 3.3 ms on the collision, 4.7 ->
     2.6 ms on the dam break, against gathering m_b and rho_b and dividing by them per pair."""
     particle_volumes(m, rho, q)
-    r2max = 4.0 * h * h
     for i in prange(idx.shape[0]):
         a = idx[i]
         mx = 0.0   # sum of g (v_ab . r_ab) r_ab  (Monaghan-Cleary-Gingold)
@@ -103,9 +102,7 @@ def apply_viscosity(x, v, m, rho, mu, start, nbr, idx, h, sigma, box, dt, acc, v
         for k in range(start[a], start[a + 1]):
             b = nbr[k]
             dx, dy, dz = pair_vector(x, x, a, b, box)
-            r2 = dx * dx + dy * dy + dz * dz
-            if r2 >= r2max:
-                continue
+            r2 = dx * dx + dy * dy + dz * dz   # (no test of it: the gradient is 0 beyond the support)
             ux = v[a, 0] - vg[b, 0]
             uy = v[a, 1] - vg[b, 1]
             uz = v[a, 2] - vg[b, 2]

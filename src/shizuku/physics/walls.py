@@ -22,8 +22,8 @@ def extrapolate_from_liquid(x, liquid_w, start, nbr, widx, h, sigma, box, q, bod
     plus body . (r_w - r_f) averaged the same way into column 0.  Rows of liquid particles are
     left alone, so ``out`` may be ``q`` itself.  A wall with no liquid nearby gets 0.
     ``liquid_w``: 1.0 for liquid particles, 0.0 otherwise (:func:`liquid_weight`): the weight
-    W_wf is multiplied by it instead of testing the neighbour's phase in the loop."""
-    r2max = 4.0 * h * h
+    W_wf is multiplied by it instead of testing the neighbour's phase in the loop, and the
+    distance is not tested (W is 0 beyond the support, kernels.w)."""
     ncol = q.shape[1]
     for i in prange(widx.shape[0]):
         a = widx[i]
@@ -34,10 +34,7 @@ def extrapolate_from_liquid(x, liquid_w, start, nbr, widx, h, sigma, box, q, bod
         for k in range(start[a], start[a + 1]):
             b = nbr[k]
             dx, dy, dz = pair_vector(x, x, a, b, box)
-            r2 = dx * dx + dy * dy + dz * dz
-            if r2 >= r2max:
-                continue
-            wab = w(np.sqrt(r2), h, sigma) * liquid_w[b]
+            wab = w(np.sqrt(dx * dx + dy * dy + dz * dz), h, sigma) * liquid_w[b]
             a0 += (q[b, 0] + body[0] * dx + body[1] * dy + body[2] * dz) * wab
             if ncol > 1:
                 a1 += q[b, 1] * wab
