@@ -1,6 +1,6 @@
 """How close the position correction's pair loops come to a tuned pair loop, in the same run.
 
-    python benchmarks/pair_ceiling.py [--dx 0.05] [--repeats 20]
+    python benchmarks/pair_ceiling.py [--dx 0.05] [--repeats 20] [--rounds 5]
 
 Builds the dam-break state of ``compare.py`` (8000 liquid particles at dx = 0.05 m), then times
 on the same neighbour lists:
@@ -47,18 +47,28 @@ def ceiling_density(x, m, start, nbr, idx, h, sigma, box, out):
         out[a] = s
 
 
-def timed(fn, repeats: int) -> float:
-    fn()
-    t0 = time.perf_counter()
-    for _ in range(repeats):
+def timed_interleaved(fns: dict, repeats: int, rounds: int) -> dict:
+    """Seconds per call of each function: the best over ``rounds`` blocks of ``repeats`` calls,
+    the functions' blocks interleaved (A B C A B C ...), so that a slow spell of this shared
+    machine hits all of them alike (single blocks of 20 calls, one function after the other,
+    gave 2-thread ratios that differed by up to 0.16 between two runs of the same code)."""
+    for fn in fns.values():
         fn()
-    return (time.perf_counter() - t0) / repeats
+    best = {k: np.inf for k in fns}
+    for _ in range(rounds):
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            for _ in range(repeats):
+                fn()
+            best[k] = min(best[k], (time.perf_counter() - t0) / repeats)
+    return best
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--dx", type=float, default=0.05)
-    ap.add_argument("--repeats", type=int, default=20)
+    ap.add_argument("--repeats", type=int, default=20, help="calls per timed block")
+    ap.add_argument("--rounds", type=int, default=5, help="interleaved blocks per loop; the best block counts")
     args = ap.parse_args()
     cfg = shizuku.load_case("dam-break", overrides={"numerics.dx": args.dx, "body.0.hi": list(COLUMN),
                                                     "wall.0.hi": list(BOX)})
@@ -77,18 +87,19 @@ def main() -> None:
            "threads": {}}
     for th in (1, 2):
         numba.set_num_threads(th)
-        t_ceil = timed(lambda: ceiling_density(s.x, s.m, nl.start, nl.nbr, liq, par.h, par.sigma, par.box, out),
-                       args.repeats)
-        t_dens = timed(lambda: pc.density_and_increment(s.x, s.m, ws.liquid_w, nl.start, nl.nbr, ws.liquid, par.h, par.sigma,
-                                                        par.sigma_g, par.box, par.rho0, p, 1e-6, 0.5, True,
+        p_shift = p.copy()
+        best = timed_interleaved({
+            "ceiling": lambda: ceiling_density(s.x, s.m, nl.start, nl.nbr, liq, par.h, par.sigma, par.box, out),
+            "density": lambda: pc.density_and_increment(s.x, s.m, ws.liquid_w, nl.start, nl.nbr, ws.liquid, par.h,
+                                                        par.sigma, par.sigma_g, par.box, par.rho0, p, 1e-6, 0.5, True,
                                                         par.d_uniform, ws.p_floor, s.rho, ws.dp, ws.err, ws.diag, False),
-                       args.repeats)
-        t_fresh = timed(lambda: pc.density_and_increment(s.x, s.m, ws.liquid_w, nl.start, nl.nbr, ws.liquid, par.h,
-                                                         par.sigma, par.sigma_g, par.box, par.rho0, p, 1e-6, 0.5,
-                                                         True, par.d_uniform, ws.p_floor, s.rho, ws.dp, ws.err,
-                                                         ws.diag, True), args.repeats)
-        t_shift = timed(lambda: pc.shift(s.x, s.m, s.phase, nl.start, nl.nbr, ws.liquid, ws.near_walls, par.h, par.sigma_g,
-                                         par.box, par.rho0, s.rho, 1e-6, ws.dp, p.copy(), ws.coef, ws.vec), args.repeats)
+            "fresh": lambda: pc.density_and_increment(s.x, s.m, ws.liquid_w, nl.start, nl.nbr, ws.liquid, par.h,
+                                                      par.sigma, par.sigma_g, par.box, par.rho0, p, 1e-6, 0.5, True,
+                                                      par.d_uniform, ws.p_floor, s.rho, ws.dp, ws.err, ws.diag, True),
+            "shift": lambda: pc.shift(s.x, s.m, s.phase, nl.start, nl.nbr, ws.liquid, ws.near_walls, par.h, par.sigma_g,
+                                      par.box, par.rho0, s.rho, 1e-6, ws.dp, p_shift, ws.coef, ws.vec),
+        }, args.repeats, args.rounds)
+        t_ceil, t_dens, t_fresh, t_shift = best["ceiling"], best["density"], best["fresh"], best["shift"]
         res["threads"][th] = {
             "ceiling_entries_per_s": liquid_entries / t_ceil, "density_pass_entries_per_s": liquid_entries / t_dens,
             "shift_pass_entries_per_s": liquid_entries / t_shift,
