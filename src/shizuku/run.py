@@ -360,7 +360,7 @@ class Simulation:
         self.stats["removed"] = self.stats.get("removed", 0) + int(which.size)
         self.rebuild()
 
-    def _guard(self, s: ParticleState) -> None:
+    def _guard(self, s: ParticleState) -> int:
         # s: the active head (_advance); only the liquid with a wall in its list can have entered
         # a wall (walls.liquid_next_to_walls, found at each rebuild; the phase may have changed since)
         liq = self._guard_rows[s.phase[self._guard_rows] == LIQUID]
@@ -369,6 +369,7 @@ class Simulation:
         if moved:
             s.x[liq] = x
             self.stats["wall_guard_corrections"] = self.stats.get("wall_guard_corrections", 0) + moved   # (checkpointed)
+        return int(moved)
 
     def _fail(self, what: str, which: np.ndarray) -> None:
         a = int(which[0])

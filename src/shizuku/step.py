@@ -16,7 +16,8 @@
 The neighbour lists hold the pairs within 2h + skin; steps 0-1 run over them cut to 2h at the
 step's start positions (where surface tension or the predictor runs), steps 2-3 over them cut to
 (2 + TRIM_MARGIN) h after the inertial move (neighbors.trim_lists,
-pressure_correction.correction_loop): the same pairs, fewer entries.
+pressure_correction.correction_loop), and step 5 over the lists of the correction's last sweep
+(unless the wall guard moved a particle): the same pairs, fewer entries.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
+from .neighbors import NeighborList
 from .physics import body_forces, pressure_correction, shifting, surface, viscosity, walls
 from .state import LIQUID, ParticleState
 
@@ -130,8 +132,8 @@ def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=N
     ``tension``: a :class:`physics.surface_tension.SurfaceTension`, or None for no surface tension.
     ``heat``: a :class:`physics.heat.HeatTransfer`, or None for no heat transfer.
 
-    ``guard(x_liquid_view_indices)``: optional non-penetration guard applied to the corrected
-    positions before the velocity update (walls push back particles that entered them)."""
+    ``guard(state)``: optional non-penetration guard applied to the corrected positions before the
+    velocity update (walls push back particles that entered them); returns how many it moved."""
     start, nbr = nl.start, nl.nbr
     # the liquid particles and the walls next to them: the pair loops run over these index lists
     ws.liquid = np.flatnonzero(s.phase == LIQUID)
@@ -170,22 +172,26 @@ def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=N
     drift = dt * dt * pressure_correction.max_norm(ws.vec, ws.liquid)   # the viscous move (ws.vec: a_visc)
     # 3. position correction until the density is uniform; P accumulates in s.p
     ws.x_pred[:] = s.x
+    last = {}
     sweeps, err, ok, omega = pressure_correction.correct_positions(
         par.method, cut=moved, drift=drift, acceleration=par.acceleration, spectral_radius=par.spectral_radius,
-        prev=ws.dp_prev, x=s.x, m=s.m, phase=s.phase, liquid_w=ws.liquid_w, start=start, nbr=nbr,
+        prev=ws.dp_prev, lists_out=last, x=s.x, m=s.m, phase=s.phase, liquid_w=ws.liquid_w, start=start, nbr=nbr,
         idx=ws.liquid, widx=ws.near_walls, h=par.h,
         sigma=par.sigma, sigma_g=par.sigma_g, box=par.box, rho0=par.rho0, g=par.gravity, rho=s.rho, p=s.p, dt=dt,
         omega=min(par.omega, ws.omega), d_uniform=par.d_uniform,
         tol=par.tol, max_iter=par.max_iter, warm_start=par.warm_start, dp=ws.dp, err=ws.err, work=ws.vec, p_floor=ws.p_floor,
         coef=ws.coef, diag=ws.diag)
     ws.omega = omega * pressure_correction.OMEGA_RECOVER   # a lowered relaxation regrows step by step
-    if guard is not None:
-        guard(s)
+    pushed = guard(s) if guard is not None else 0
     # 4. velocity from the corrected positions
     _velocity_update(s.v, s.x, ws.x_pred, s.phase, dt)
-    # 5. shifting keeps the distribution uniform
+    # 5. shifting keeps the distribution uniform, at the corrected positions: over the lists the
+    #    correction's last sweep ran over, which hold every pair within 2h there unless the guard
+    #    moved a particle (the same pairs as the whole lists, 73 % of the entries on the collided drop)
     if par.shifting != "none":
-        shifting.apply(par.shifting, s, nl, par, ws, dt)
+        fresh = pushed == 0 and 2.0 * last["drift"] < pressure_correction.TRIM_MARGIN * par.h
+        lists = NeighborList(last["start"], last["nbr"], moved.radius, nl.x_built) if fresh else nl
+        shifting.apply(par.shifting, s, lists, par, ws, dt)
         if guard is not None:
             guard(s)
     # 6.-7. heat conduction, then temperatures and phases from the enthalpy

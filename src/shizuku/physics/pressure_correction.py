@@ -326,6 +326,9 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
     ``prev``: work array (n,), the previous sweep's increments.  The weights start over (a plain
     sweep, then :func:`chebyshev_weight` from 1) after CHEBYSHEV_DELAY plain sweeps, after a
     lowered omega, and wherever the max error rose since the previous sweep.
+    Also returns the lists the last density pass ran over and the largest move of a particle since
+    they were cut (they hold every pair within 2h at the returned positions while twice that
+    move is below ``trim_margin`` h, which the loop keeps).
 
     The passes run over the lists cut to (2 + ``trim_margin``) h (neighbors.trim_lists; 0: over
     ``start``/``nbr`` as given): ``cut_start``/``cut_nbr``, cut so by the caller at positions the
@@ -408,7 +411,7 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
             cut = True
             drift = 0.0
         sweeps += 1
-    return sweeps, emax, emax <= tol, w
+    return sweeps, emax, emax <= tol, w, start, nbr, drift
 
 
 def pressure_predictor(x, v, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigma_g, box, rho0, g, rho, p, dt,
@@ -458,8 +461,12 @@ METHODS = {"particle-diagonal": True, "uniform-diagonal": False}
 ACCELERATIONS = {"chebyshev": True, "none": False}
 
 
-def correct_positions(method: str, cut=None, drift=np.inf, acceleration="none", spectral_radius=0.0, prev=None, **kw):
+def correct_positions(method: str, cut=None, drift=np.inf, acceleration="none", spectral_radius=0.0, prev=None,
+                      lists_out=None, **kw):
     """Run the registered variant ``method``; see :func:`correction_loop` for the arguments.
+    Returns (sweeps, max density error, converged, the relaxation reached).  ``lists_out``: a dict
+    that receives the lists the last sweep ran over and the bound on the move since their cut
+    ("start", "nbr", "drift" [m]; correction_loop), for a pass that follows at these positions.
     ``cut``: the lists cut to (2 + TRIM_MARGIN) h (a NeighborList) at positions the particles have
     moved at most ``drift`` [m] from since, or None.  ``acceleration``: a name in ACCELERATIONS;
     with "chebyshev" the sweeps are accelerated for the spectral radius ``spectral_radius`` of
@@ -483,5 +490,9 @@ def correct_positions(method: str, cut=None, drift=np.inf, acceleration="none", 
     # the collided drop, docs/method.md; they are supplied here)
     kw.setdefault("diag_move", DIAG_MOVE)
     kw.setdefault("trim_margin", TRIM_MARGIN)
-    return correction_loop(particle_diagonal=particle_diagonal, cut_start=cut_start, cut_nbr=cut_nbr,
-                           drift0=float(drift), radius=float(spectral_radius) if accelerated else 0.0, prev=prev, **kw)
+    sweeps, err, ok, omega, start, nbr, moved = correction_loop(
+        particle_diagonal=particle_diagonal, cut_start=cut_start, cut_nbr=cut_nbr, drift0=float(drift),
+        radius=float(spectral_radius) if accelerated else 0.0, prev=prev, **kw)
+    if lists_out is not None:
+        lists_out.update(start=start, nbr=nbr, drift=float(moved))
+    return sweeps, err, ok, omega
