@@ -163,23 +163,20 @@ def classify(x, phase, start, nbr, idx, h, box, lam, normal, surface):
             b = nbr[k]
             dx, dy, dz = pair_vector(x, x, b, a, box)   # x_b - x_a
             r2 = dx * dx + dy * dy + dz * dz
-            if r2 >= r2max:
-                continue
             tx = dx - h * nx                              # x_b - T
             ty = dy - h * ny
             tz = dz - h * nz
-            if r2 >= r2_inner:
-                if tx * tx + ty * ty + tz * tz < h * h:
-                    covered = True
-                    break
-            else:
-                tn = tx * nx + ty * ny + tz * nz
-                px = tx - tn * nx
-                py = ty - tn * ny
-                pz = tz - tn * nz
-                if abs(tn) + math.sqrt(px * px + py * py + pz * pz) < h:
-                    covered = True
-                    break
+            tn = tx * nx + ty * ny + tz * nz
+            px = tx - tn * nx
+            py = ty - tn * ny
+            pz = tz - tn * nz
+            # both tests formed, one taken by the distance (no branch on it: 0.69-0.84 -> 0.50-0.61 ms
+            # on the collided drop's 2785 particles that reach the test, 2 threads, the same surface)
+            far = tx * tx + ty * ty + tz * tz < h * h
+            close = abs(tn) + math.sqrt(px * px + py * py + pz * pz) < h
+            if r2 < r2max and ((r2 >= r2_inner and far) or (r2 < r2_inner and close)):
+                covered = True
+                break
         surface[a] = 0 if covered else 1
 
 
