@@ -71,7 +71,9 @@ def main() -> None:
         return wrapper
 
     # the stages are looked up as module attributes at call time, so wrapping them here is enough
+    # (the predictor's velocity: its own pass, or applied from the free-surface detection's fused sum)
     pressure_correction.pressure_predictor = recorded(pressure_correction.pressure_predictor, "pressure predictor")
+    pressure_correction.add_pressure_velocity = recorded(pressure_correction.add_pressure_velocity, "pressure predictor")
     viscosity.apply_viscosity = recorded(viscosity.apply_viscosity, "viscous term")
     step_module._velocity_update = recorded(step_module._velocity_update, "position correction")
     surface_tension.SurfaceTension.accelerate = recorded(surface_tension.SurfaceTension.accelerate, "surface tension")

@@ -26,6 +26,9 @@ PHASES = [
     ("free-surface detection", "shizuku.physics.surface", "detect", None),
     ("surface band", "shizuku.physics.surface", "surface_band", None),
     ("pressure predictor", "shizuku.physics.pressure_correction", "pressure_predictor", None),
+    # (where the detection runs, its pass forms the predictor's sum: then only these two rows)
+    ("predictor coefficients", "shizuku.physics.pressure_correction", "predictor_coefficients", None),
+    ("predictor velocity", "shizuku.physics.pressure_correction", "add_pressure_velocity", None),
     ("surface tension", "shizuku.physics.surface_tension", "SurfaceTension.accelerate", None),
     ("  curvature fits and smoothing", "shizuku.physics.surface_tension", "SurfaceTension.curvatures",
      "surface tension"),

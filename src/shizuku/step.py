@@ -147,17 +147,28 @@ def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=N
     # (a hair over 2h, so that a pair on the support's edge is never lost to rounding)
     near = nl.cut(s.x, 2.0 * (1.0 + 1e-9) * par.h, par.box) if (tension is not None or par.warm_start) else nl
     # 0. free-surface particles, normals and the band below them (needed by surface tension and
-    #    shifting only; ws.band is computed BAND_HOPS supports deep, as shifting reads it)
-    if tension is not None or par.shifting != "none":
+    #    shifting only; ws.band is computed BAND_HOPS supports deep, as shifting reads it); the
+    #    detection's pair pass also forms the pressure predictor's sum (stage 1) where both run
+    detection = tension is not None or par.shifting != "none"
+    if par.warm_start and detection:
+        pressure_correction.predictor_coefficients(s.x, s.m, s.phase, ws.liquid_w, near.start, near.nbr, ws.liquid,
+                                                   ws.near_walls, par.h, par.sigma, par.box, par.rho0, par.gravity,
+                                                   s.rho, s.p, ws.dp, ws.err, ws.coef)
+    if detection:
         surface.detect(s.x, s.m, s.rho, s.phase, near.start, near.nbr, par.h, par.sigma_g, par.box, par.rho0, ws.lam,
-                       ws.normal, ws.surface, idx=ws.liquid, grad_c=ws.grad_c)
+                       ws.normal, ws.surface, idx=ws.liquid, grad_c=ws.grad_c,
+                       coef=ws.coef if par.warm_start else None, grad_p=ws.vec)
         surface.surface_band(s.x, s.phase, near.start, near.nbr, par.h, par.box, ws.surface, shifting.BAND_HOPS, ws.band)
     # 1. external forces (and, incremental scheme, the previous step's pressure gradient), then the
     #    inertial move
     if par.warm_start:
-        pressure_correction.pressure_predictor(s.x, s.v, s.m, s.phase, ws.liquid_w, near.start, near.nbr, ws.liquid,
-                                               ws.near_walls, par.h, par.sigma, par.sigma_g, par.box, par.rho0,
-                                               par.gravity, s.rho, s.p, dt, ws.vec, ws.dp, ws.err, ws.coef)
+        if detection:
+            pressure_correction.add_pressure_velocity(s.v, ws.liquid, ws.vec, dt)
+        else:
+            pressure_correction.pressure_predictor(s.x, s.v, s.m, s.phase, ws.liquid_w, near.start, near.nbr,
+                                                   ws.liquid, ws.near_walls, par.h, par.sigma, par.sigma_g, par.box,
+                                                   par.rho0, par.gravity, s.rho, s.p, dt, ws.vec, ws.dp, ws.err,
+                                                   ws.coef)
     if tension is not None:
         tension.accelerate(s, nl, ws, par, dt, near=near)   # also sets ws.p_floor
     body_forces.inertial_move(s.x, s.v, s.phase, par.gravity, dt)

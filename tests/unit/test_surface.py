@@ -87,3 +87,55 @@ def test_surface_band_counts_supports():
     assert (band[surf == 1] == 0).all()
     assert (band[r < R - 6 * sim.par.h] == surface.FAR).all()
     assert set(np.unique(band)) <= {0, 1, 2, surface.FAR}
+
+
+def test_fused_predictor_sum_equals_the_predictors_own_pass():
+    """The detection's pass may form the pressure predictor's sum too (step.advance, stage 0):
+    with walls (their pressure extrapolated), a jittered slab and a hydrostatic-like pressure,
+    the velocity it gives equals pressure_predictor's to round-off, and lambda, the normals and
+    grad C are those of the detection alone."""
+    from shizuku.physics import pressure_correction as pc
+    from shizuku.physics.walls import liquid_weight, near_walls
+    dx = 1e-3
+    sim = _sim({"numerics": {"dx": dx},
+                "body": [{"shape": "box", "lo": [0, 0, 0], "hi": [0.01, 0.01, 0.006]}],
+                "wall": [{"shape": "box", "lo": [0, 0, 0], "hi": [0.01, 0.01, 0.02],
+                          "open": ["+z", "-x", "+x", "-y", "+y"]}],
+                "domain": {"lo": [0, 0, -0.005], "hi": [0.01, 0.01, 0.02], "periodic": [True, True, False]}})
+    s, par, nl = sim.state, sim.par, sim.nl
+    liq = np.flatnonzero(s.phase == LIQUID)
+    rng = np.random.default_rng(5)
+    s.x[liq] += rng.normal(0.0, 0.05 * dx, (liq.size, 3))
+    s.p[liq] = 1000.0 * 9.81 * (0.006 - s.x[liq, 2]) + rng.normal(0.0, 1.0, liq.size)
+    s.rho[liq] *= 1.0 + rng.normal(0.0, 1e-3, liq.size)
+    n = s.n
+    lw = np.empty(n)
+    liquid_weight(s.phase, lw)
+    walls = near_walls(s.phase, nl.start, nl.nbr)
+    g = np.array([0.0, 0.0, -9.81])
+    dt = 1e-4
+    args = (s.x, s.m, s.phase, lw, nl.start, nl.nbr, liq, walls, par.h, par.sigma, par.box, par.rho0, g)
+    # the predictor's own pass
+    v1, p1 = s.v.copy(), s.p.copy()
+    pc.pressure_predictor(s.x, v1, s.m, s.phase, lw, nl.start, nl.nbr, liq, walls, par.h, par.sigma, par.sigma_g,
+                          par.box, par.rho0, g, s.rho, p1, dt, np.zeros((n, 3)), np.zeros(n), np.zeros(n), np.zeros(n))
+    # the detection alone
+    out0 = (np.empty(n), np.empty((n, 3)), np.empty(n, np.int8))
+    gc0 = np.zeros((n, 3))
+    surface.detect(s.x, s.m, s.rho, s.phase, nl.start, nl.nbr, par.h, par.sigma_g, par.box, par.rho0, *out0, idx=liq,
+                   grad_c=gc0)
+    # fused
+    v2, p2, coef, grad_p = s.v.copy(), s.p.copy(), np.zeros(n), np.zeros((n, 3))
+    pc.predictor_coefficients(*args, s.rho, p2, np.zeros(n), np.zeros(n), coef)
+    out1 = (np.empty(n), np.empty((n, 3)), np.empty(n, np.int8))
+    gc1 = np.zeros((n, 3))
+    surface.detect(s.x, s.m, s.rho, s.phase, nl.start, nl.nbr, par.h, par.sigma_g, par.box, par.rho0, *out1, idx=liq,
+                   grad_c=gc1, coef=coef, grad_p=grad_p)
+    pc.add_pressure_velocity(v2, liq, grad_p, dt)
+    dv1, dv2 = v1 - s.v, v2 - s.v
+    assert np.abs(dv1[liq]).max() > 1e-3                         # the pressure gradient moves the liquid
+    assert np.abs(dv2 - dv1).max() <= 1e-12 * np.abs(dv1).max()
+    assert np.array_equal(p1, p2)                                 # the walls' extrapolated pressure
+    assert np.abs(gc1 - gc0).max() <= 1e-12 * np.abs(gc0).max()
+    assert np.allclose(out1[0], out0[0], rtol=0, atol=1e-12) and np.array_equal(out1[2], out0[2])
+    assert np.allclose(out1[1], out0[1], rtol=0, atol=1e-12)

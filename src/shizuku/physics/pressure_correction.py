@@ -120,6 +120,15 @@ def density_row(x, m, liquid_w, start, nbr, h, sigma, sigma_g, box, a, inv_rho0_
     return rho_a, d
 
 
+@njit(inline="always", fastmath=True, cache=True)
+def pressure_gradient_pair(c_a, c_b, m_b, f):
+    """Factor g with m_b (P_a/rho_a^2 + P_b/rho_b^2) grad_a W_ab = g (x_a - x_b) for one pair, from
+    the two coefficients c = P / rho^2 (:func:`pressure_coefficient`) and f = (dW/dr)/r: the
+    pressure-gradient term of eq. (2), for increments (the correction) or the whole pressure (the
+    predictor)."""
+    return (c_a + c_b) * m_b * f
+
+
 @njit(inline="always", cache=True)
 def inactive(excess, p_a, floor):
     """A particle that is not compressed (rho <= rho0) and carries no pressure above its floor
@@ -183,7 +192,7 @@ def shift_vectors(x, m, start, nbr, idx, h, sigma_g, box, dt2, coef, out):
         for k in range(start[a], start[a + 1]):
             b = nbr[k]
             dx, dy, dz = pair_vector(x, x, a, b, box)
-            c = (ca + coef[b]) * m[b] * dw_over_r(np.sqrt(dx * dx + dy * dy + dz * dz), h, sigma_g)
+            c = pressure_gradient_pair(ca, coef[b], m[b], dw_over_r(np.sqrt(dx * dx + dy * dy + dz * dz), h, sigma_g))
             sx += c * dx
             sy += c * dy
             sz += c * dz
@@ -414,12 +423,12 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
     return sweeps, emax, emax <= tol, w, start, nbr, drift
 
 
-def pressure_predictor(x, v, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigma_g, box, rho0, g, rho, p, dt,
-                       work, dp, pw, coef):
-    """v += -dt sum_b m_b (P_a/rho_a^2 + P_b/rho_b^2) grad_a W_ab  with the previous step's P
-    (walls extrapolated, eq. 27 of Adami et al. 2012, clamped at >= 0), at the start positions,
-    for the liquid particles ``idx``; ``widx``: the wall particles with liquid nearby;
-    ``liquid_w``: walls.liquid_weight of ``phase``."""
+@njit(cache=True)
+def predictor_coefficients(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, box, rho0, g, rho, p, dp, pw, coef):
+    """The per-particle part of the predictor (:func:`pressure_predictor`): the walls ``widx`` take
+    the pressure extrapolated from the liquid's P (eq. 27 of Adami et al. 2012, clamped at >= 0,
+    into ``p``), and ``coef`` = P / rho^2 for the liquid ``idx`` and those walls
+    (:func:`shift_coefficients`).  ``dp``, ``pw``: work arrays (n,)."""
     n = x.shape[0]
     for a in range(n):
         dp[a] = p[a] if phase[a] == LIQUID else 0.0
@@ -430,7 +439,30 @@ def pressure_predictor(x, v, m, phase, liquid_w, start, nbr, idx, widx, h, sigma
             if dp[a] < 0.0:
                 dp[a] = 0.0
             p[a] = dp[a]
-    shift(x, m, phase, start, nbr, idx, widx, h, sigma_g, box, rho0, rho, dt, dp, pw, coef, work)
+    shift_coefficients(phase, idx, widx, rho, rho0, dp, coef)
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def add_pressure_velocity(v, idx, grad_sum, dt):
+    """v_a -= dt grad_sum_a for the liquid ``idx``, grad_sum_a = sum_b m_b (P_a/rho_a^2 +
+    P_b/rho_b^2) grad_a W_ab (the predictor's velocity, formed in the free-surface detection's
+    pass where that runs: surface.renormalisation)."""
+    for i in prange(idx.shape[0]):
+        a = idx[i]
+        for k in range(3):
+            v[a, k] -= dt * grad_sum[a, k]
+
+
+def pressure_predictor(x, v, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigma_g, box, rho0, g, rho, p, dt,
+                       work, dp, pw, coef):
+    """v += -dt sum_b m_b (P_a/rho_a^2 + P_b/rho_b^2) grad_a W_ab  with the previous step's P
+    (walls extrapolated, eq. 27 of Adami et al. 2012, clamped at >= 0), at the start positions,
+    for the liquid particles ``idx``; ``widx``: the wall particles with liquid nearby;
+    ``liquid_w``: walls.liquid_weight of ``phase``.  Where the free-surface detection runs at the
+    same positions, step.advance calls :func:`predictor_coefficients`, has the detection's pass
+    form the sum, and applies it with :func:`add_pressure_velocity` instead (one pass fewer)."""
+    predictor_coefficients(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, box, rho0, g, rho, p, dp, pw, coef)
+    shift_vectors(x, m, start, nbr, idx, h, sigma_g, box, dt, coef, work)
     for i in range(idx.shape[0]):
         a = idx[i]
         for k in range(3):

@@ -35,6 +35,7 @@ from numba import njit, prange
 from ..kernels import dw_over_r, pair_vector
 from ..state import LIQUID
 from .density import neighbour_volumes
+from .pressure_correction import pressure_gradient_pair
 
 LAMBDA_SURFACE = 0.2
 LAMBDA_INTERIOR = 0.75
@@ -81,12 +82,20 @@ def solve_sym3(a00, a01, a02, a11, a12, a22, b0, b1, b2):
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def renormalisation(x, m, rho, phase, start, nbr, idx, h, sigma_g, box, rho0, lam, normal, grad_c):
+def renormalisation(x, m, rho, phase, start, nbr, idx, h, sigma_g, box, rho0, lam, normal, grad_c, with_p, coef,
+                    grad_p):
     """lambda_a = min eigenvalue of B_a and the renormalised outward normal n_a (eqs. 3 and 5) for
     the liquid particles ``idx``; 1 and 0 for the others.  ``grad_c`` receives grad C_a =
     sum_b V_b grad_a W_ab (into the liquid; 0 for the others), which the CSF force reuses
     (surface_tension.csf_acceleration).  (No test of the distance in the pair loop: the
-    gradient is 0 beyond the support, kernels.dw_over_r.)"""
+    gradient is 0 beyond the support, kernels.dw_over_r.)
+
+    With ``with_p`` the same loop also forms the pressure predictor's sum (fused: the pairs, their
+    distance and gradient are shared), grad_p_a = sum_b m_b (c_a + c_b) grad_a W_ab with
+    c = P / rho^2 per particle in ``coef`` (pressure_correction.predictor_coefficients,
+    pressure_gradient_pair); otherwise ``coef`` and ``grad_p`` are not read.  Measured on the
+    collided drop (2 threads, best of 7 x 30): 1.49-1.51 ms against 2.14-2.17 ms for this pass and
+    the predictor's own."""
     n = x.shape[0]
     for a in prange(n):
         if phase[a] != LIQUID:
@@ -106,10 +115,20 @@ def renormalisation(x, m, rho, phase, start, nbr, idx, h, sigma_g, box, rho0, la
         cx = 0.0
         cy = 0.0
         cz = 0.0
+        sx = 0.0
+        sy = 0.0
+        sz = 0.0
+        ca = coef[a] if with_p else 0.0
         for k in range(start[a], start[a + 1]):
             b = nbr[k]
             dx, dy, dz = pair_vector(x, x, a, b, box)
-            f = vol[b] * dw_over_r(math.sqrt(dx * dx + dy * dy + dz * dz), h, sigma_g)   # V_b grad_a W_ab = f (x_a - x_b)
+            g = dw_over_r(math.sqrt(dx * dx + dy * dy + dz * dz), h, sigma_g)
+            f = vol[b] * g   # V_b grad_a W_ab = f (x_a - x_b)
+            if with_p:
+                c = pressure_gradient_pair(ca, coef[b], m[b], g)
+                sx += c * dx
+                sy += c * dy
+                sz += c * dz
             # (x_b - x_a) (x) grad_a W_ab = -f r r^T
             b00 -= f * dx * dx
             b01 -= f * dx * dy
@@ -123,6 +142,10 @@ def renormalisation(x, m, rho, phase, start, nbr, idx, h, sigma_g, box, rho0, la
         grad_c[a, 0] = cx
         grad_c[a, 1] = cy
         grad_c[a, 2] = cz
+        if with_p:
+            grad_p[a, 0] = sx
+            grad_p[a, 1] = sy
+            grad_p[a, 2] = sz
         lam[a] = sym3_min_eigenvalue(b00, b01, b02, b11, b12, b22)
         nx, ny, nz = solve_sym3(b00, b01, b02, b11, b12, b22, -cx, -cy, -cz)
         nn = math.sqrt(nx * nx + ny * ny + nz * nz)
@@ -181,6 +204,8 @@ def classify(x, phase, start, nbr, idx, h, box, lam, normal, surface):
 
 
 FAR = 127
+_NO_COEF = np.zeros(0)        # detect's stand-ins where the predictor's sum is not formed
+_NO_GRAD = np.zeros((0, 3))
 
 
 @njit(parallel=True, cache=True)
@@ -208,15 +233,21 @@ def surface_band(x, phase, start, nbr, h, box, surface, hops, band):
         _band_hop(x, phase, start, nbr, h, box, hop, band)
 
 
-def detect(x, m, rho, phase, start, nbr, h, sigma_g, box, rho0, lam, normal, surface, idx=None, grad_c=None):
+def detect(x, m, rho, phase, start, nbr, h, sigma_g, box, rho0, lam, normal, surface, idx=None, grad_c=None,
+           coef=None, grad_p=None):
     """Both passes: fills lam (smallest eigenvalue of B), normal (outward unit) and surface (0/1),
     and ``grad_c`` (N, 3), grad C, if given.  ``idx``: the liquid particles' indices (computed
-    here if not given)."""
+    here if not given).  With ``coef`` (P / rho^2 per particle) the first pass also fills
+    ``grad_p`` (N, 3) with the pressure predictor's sum (:func:`renormalisation`)."""
     if idx is None:
         idx = np.flatnonzero(phase == LIQUID)
     if grad_c is None:
         grad_c = np.empty((x.shape[0], 3))
-    renormalisation(x, m, rho, phase, start, nbr, idx, h, sigma_g, box, rho0, lam, normal, grad_c)
+    with_p = coef is not None
+    if not with_p:
+        coef, grad_p = _NO_COEF, _NO_GRAD
+    renormalisation(x, m, rho, phase, start, nbr, idx, h, sigma_g, box, rho0, lam, normal, grad_c, with_p, coef,
+                    grad_p)
     classify(x, phase, start, nbr, idx, h, box, lam, normal, surface)
 
 
