@@ -22,6 +22,15 @@ def _detect(sim):
     return surface.detect_state(sim.state, sim.nl, sim.par)
 
 
+def _slab_on_wall(dx):
+    """A 6 mm liquid slab standing in a wall tray open at the top, periodic in x and y."""
+    return _sim({"numerics": {"dx": dx},
+                 "body": [{"shape": "box", "lo": [0, 0, 0], "hi": [0.01, 0.01, 0.006]}],
+                 "wall": [{"shape": "box", "lo": [0, 0, 0], "hi": [0.01, 0.01, 0.02],
+                           "open": ["+z", "-x", "+x", "-y", "+y"]}],
+                 "domain": {"lo": [0, 0, -0.005], "hi": [0.01, 0.01, 0.02], "periodic": [True, True, False]}})
+
+
 def test_min_eigenvalue_matches_numpy():
     rng = np.random.default_rng(1)
     for _ in range(200):
@@ -62,11 +71,7 @@ def test_full_periodic_box_has_no_surface(periodic_cube):
 
 def test_slab_on_wall_top_is_surface_bottom_is_not():
     dx = 1e-3
-    sim = _sim({"numerics": {"dx": dx},
-                "body": [{"shape": "box", "lo": [0, 0, 0], "hi": [0.01, 0.01, 0.006]}],
-                "wall": [{"shape": "box", "lo": [0, 0, 0], "hi": [0.01, 0.01, 0.02],
-                          "open": ["+z", "-x", "+x", "-y", "+y"]}],
-                "domain": {"lo": [0, 0, -0.005], "hi": [0.01, 0.01, 0.02], "periodic": [True, True, False]}})
+    sim = _slab_on_wall(dx)
     lam, normal, surf = _detect(sim)
     s = sim.state
     liq = s.phase == LIQUID
@@ -97,11 +102,7 @@ def test_fused_predictor_sum_equals_the_predictors_own_pass():
     from shizuku.physics import pressure_correction as pc
     from shizuku.physics.walls import liquid_weight, near_walls
     dx = 1e-3
-    sim = _sim({"numerics": {"dx": dx},
-                "body": [{"shape": "box", "lo": [0, 0, 0], "hi": [0.01, 0.01, 0.006]}],
-                "wall": [{"shape": "box", "lo": [0, 0, 0], "hi": [0.01, 0.01, 0.02],
-                          "open": ["+z", "-x", "+x", "-y", "+y"]}],
-                "domain": {"lo": [0, 0, -0.005], "hi": [0.01, 0.01, 0.02], "periodic": [True, True, False]}})
+    sim = _slab_on_wall(dx)
     s, par, nl = sim.state, sim.par, sim.nl
     liq = np.flatnonzero(s.phase == LIQUID)
     rng = np.random.default_rng(5)
