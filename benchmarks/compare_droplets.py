@@ -64,7 +64,8 @@ def case_lattice(work: Path) -> dict:
     gamma = cfg.surface_tension.coefficient
     rho = cfg.fluid.density
     # the case's capillary limit at its initial state (timestep.limits, as the run computes it)
-    dt_cap = timestep.limits(cfg, par.h, 0.0, s.mu[liq], s.rho[liq], 0.0, gamma)["capillary"]
+    nu, rho_min = float(np.max(s.mu[liq] / s.rho[liq])), float(s.rho[liq].min())
+    dt_cap = timestep.limits(cfg, par.h, 0.0, nu, rho_min, 0.0, gamma)["capillary"]
     np.savez(work / "drops.npz", x=s.x[liq], v=s.v[liq], tag=s.tag[liq])
     return {"dx": cfg.numerics.dx, "h": par.h, "gamma": gamma, "rho": rho, "mu": cfg.fluid.viscosity,
             "dt_capillary": dt_cap, "n": int(liq.sum()), "radius": cfg.body[0].radius,

@@ -45,6 +45,7 @@ CHECKPOINT = "checkpoint.h5"
 # the arrays a step changes (kept to restore the last good state when a step fails its checks);
 # the thermal ones change only with heat transfer
 _STEP_CHANGES = ("x", "v", "p", "rho")
+_NO_ROWS = np.zeros(1, np.int64)   # the CSR start of no lists (choose_dt before the first build)
 _THERMAL_CHANGES = ("T", "enthalpy", "phase", "k", "cp")
 
 
@@ -304,14 +305,13 @@ class Simulation:
 
     def choose_dt(self) -> tuple[float, float]:
         s = self._head()
-        liq = s.phase == LIQUID
         accel = float(np.linalg.norm(self.par.gravity))
         # isolated: no entry in the neighbour list of the last build (free flight, timestep.py)
-        free = liq & (np.diff(self.nl.start[:s.n + 1]) == 0) if self.nl is not None else np.zeros_like(liq)
-        v_int, v_free = timestep.max_speed(s.v[liq & ~free]), timestep.max_speed(s.v[free])
+        start = self.nl.start[:s.n + 1] if self.nl is not None else _NO_ROWS
+        v_int, v_free, nu, rho_min = timestep.liquid_extremes(s.v, s.mu, s.rho, s.phase, start)
         vmax = max(v_int, v_free)     # of every liquid particle: the neighbour-list skin needs it
         alpha = heat_mod.max_diffusivity(s, self.par.rho0) if self.heat is not None else 0.0
-        self.lims = timestep.limits(self.cfg, self.par.h, v_int, s.mu[liq], s.rho[liq], accel,
+        self.lims = timestep.limits(self.cfg, self.par.h, v_int, nu, rho_min, accel,
                                     gamma=self.cfg.surface_tension.coefficient, diffusivity=alpha, vmax_free=v_free)
         dt, self.lim_name = timestep.choose(self.lims)
         if dt < self.cfg.time.dt_min:
