@@ -64,7 +64,7 @@ def case_lattice(work: Path) -> dict:
     gamma = cfg.surface_tension.coefficient
     rho = cfg.fluid.density
     # the case's capillary limit at its initial state (timestep.limits, as the run computes it)
-    nu, rho_min = float(np.max(s.mu[liq] / s.rho[liq])), float(s.rho[liq].min())
+    _, _, nu, rho_min = timestep.liquid_extremes(s.v, s.mu, s.rho, s.phase, np.zeros(1, np.int64))
     dt_cap = timestep.limits(cfg, par.h, 0.0, nu, rho_min, 0.0, gamma)["capillary"]
     np.savez(work / "drops.npz", x=s.x[liq], v=s.v[liq], tag=s.tag[liq])
     return {"dx": cfg.numerics.dx, "h": par.h, "gamma": gamma, "rho": rho, "mu": cfg.fluid.viscosity,

@@ -151,7 +151,7 @@ def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=N
     #    detection's pair pass also forms the pressure predictor's sum (stage 1) where both run
     detection = tension is not None or par.shifting != "none"
     if par.warm_start and detection:
-        pressure_correction.predictor_coefficients(s.x, s.m, s.phase, ws.liquid_w, near.start, near.nbr, ws.liquid,
+        pressure_correction.predictor_coefficients(s.x, s.phase, ws.liquid_w, near.start, near.nbr, ws.liquid,
                                                    ws.near_walls, par.h, par.sigma, par.box, par.rho0, par.gravity,
                                                    s.rho, s.p, ws.dp, ws.err, ws.coef)
     if detection:

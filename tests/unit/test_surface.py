@@ -115,7 +115,7 @@ def test_fused_predictor_sum_equals_the_predictors_own_pass():
     walls = near_walls(s.phase, nl.start, nl.nbr)
     g = np.array([0.0, 0.0, -9.81])
     dt = 1e-4
-    args = (s.x, s.m, s.phase, lw, nl.start, nl.nbr, liq, walls, par.h, par.sigma, par.box, par.rho0, g)
+    args = (s.x, s.phase, lw, nl.start, nl.nbr, liq, walls, par.h, par.sigma, par.box, par.rho0, g)
     # the predictor's own pass
     v1, p1 = s.v.copy(), s.p.copy()
     pc.pressure_predictor(s.x, v1, s.m, s.phase, lw, nl.start, nl.nbr, liq, walls, par.h, par.sigma, par.sigma_g,

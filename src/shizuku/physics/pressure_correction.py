@@ -424,7 +424,7 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
 
 
 @njit(cache=True)
-def predictor_coefficients(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, box, rho0, g, rho, p, dp, pw, coef):
+def predictor_coefficients(x, phase, liquid_w, start, nbr, idx, widx, h, sigma, box, rho0, g, rho, p, dp, pw, coef):
     """The per-particle part of the predictor (:func:`pressure_predictor`): the walls ``widx`` take
     the pressure extrapolated from the liquid's P (eq. 27 of Adami et al. 2012, clamped at >= 0,
     into ``p``), and ``coef`` = P / rho^2 for the liquid ``idx`` and those walls
@@ -461,7 +461,7 @@ def pressure_predictor(x, v, m, phase, liquid_w, start, nbr, idx, widx, h, sigma
     ``liquid_w``: walls.liquid_weight of ``phase``.  Where the free-surface detection runs at the
     same positions, step.advance calls :func:`predictor_coefficients`, has the detection's pass
     form the sum, and applies it with :func:`add_pressure_velocity` instead (one pass fewer)."""
-    predictor_coefficients(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, box, rho0, g, rho, p, dp, pw, coef)
+    predictor_coefficients(x, phase, liquid_w, start, nbr, idx, widx, h, sigma, box, rho0, g, rho, p, dp, pw, coef)
     shift_vectors(x, m, start, nbr, idx, h, sigma_g, box, dt, coef, work)
     for i in range(idx.shape[0]):
         a = idx[i]
