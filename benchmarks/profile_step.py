@@ -43,6 +43,8 @@ PHASES = [
     ("inertial move", "shizuku.physics.body_forces", "inertial_move", None),
     ("wall ghost velocity", "shizuku.physics.viscosity", "wall_ghost_velocity", None),
     ("viscous term", "shizuku.physics.viscosity", "apply_viscosity", None),
+    ("walls next to the liquid", "shizuku.physics.walls", "near_walls", None),
+    ("liquid beside walls", "shizuku.physics.walls", "liquid_beside_walls", None),
     ("position correction", "shizuku.physics.pressure_correction", "correct_positions", None),
     ("shifting", "shizuku.physics.shifting", "apply", None),
     ("heat", "shizuku.physics.heat", "HeatTransfer.advance", None),

@@ -82,6 +82,7 @@ class Workspace:
         self.err = np.zeros(n)
         self.q = np.zeros(n)                      # m / rho per particle (viscosity.apply_viscosity)
         self.liquid_w = np.zeros(n)               # 1.0 liquid, 0.0 wall or solid (walls.liquid_weight), each step
+        self.beside_walls = np.zeros(n, np.bool_)  # liquid with a wall or solid neighbour (walls.liquid_beside_walls)
         self.lam = np.ones(n)                     # smallest eigenvalue of the renormalisation matrix
         self.normal = np.zeros((n, 3))            # outward unit normal (surface particles)
         self.grad_c = np.zeros((n, 3))            # grad C = sum_b V_b grad W_ab at the step's start (surface.detect)
@@ -139,6 +140,7 @@ def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=N
     ws.liquid = np.flatnonzero(s.phase == LIQUID)
     ws.near_walls = walls.near_walls(s.phase, start, nbr)
     walls.liquid_weight(s.phase, ws.liquid_w)
+    walls.liquid_beside_walls(s.phase, start, nbr, ws.near_walls, ws.beside_walls)
     # the lists carry the skin (at 2.3 h, a third of their entries lie beyond the support): the
     # passes at the step's start positions run over them cut to the support (neighbors.trim_lists),
     # where enough of them run to repay the cut: surface tension (with its curvature and net-force
@@ -186,8 +188,8 @@ def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=N
     last = {}
     sweeps, err, ok, omega = pressure_correction.correct_positions(
         par.method, cut=moved, drift=drift, acceleration=par.acceleration, spectral_radius=par.spectral_radius,
-        prev=ws.dp_prev, lists_out=last, x=s.x, m=s.m, phase=s.phase, liquid_w=ws.liquid_w, start=start, nbr=nbr,
-        idx=ws.liquid, widx=ws.near_walls, h=par.h,
+        prev=ws.dp_prev, lists_out=last, beside_walls=ws.beside_walls, x=s.x, m=s.m, phase=s.phase,
+        liquid_w=ws.liquid_w, start=start, nbr=nbr, idx=ws.liquid, widx=ws.near_walls, h=par.h,
         sigma=par.sigma, sigma_g=par.sigma_g, box=par.box, rho0=par.rho0, g=par.gravity, rho=s.rho, p=s.p, dt=dt,
         omega=min(par.omega, ws.omega), d_uniform=par.d_uniform,
         tol=par.tol, max_iter=par.max_iter, warm_start=par.warm_start, dp=ws.dp, err=ws.err, work=ws.vec, p_floor=ws.p_floor,

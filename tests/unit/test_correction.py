@@ -114,3 +114,37 @@ def test_chebyshev_acceleration_reaches_the_tolerance_in_fewer_sweeps(periodic_c
     assert plain[2]
     assert runs[0.8][0] <= 0.7 * plain[0]
     assert runs[0.9][0] < runs[0.8][0]
+
+
+def test_rows_beside_walls_are_marked_and_the_others_skip_the_split_to_round_off():
+    """walls.liquid_beside_walls marks exactly the liquid particles with a wall neighbour in their
+    lists (against a brute-force scan); the pass that forms the Jacobi diagonal then gives the
+    same density and diagonal as with every row taking the liquid/wall split."""
+    from shizuku import load_case
+    from shizuku.physics.walls import liquid_beside_walls, liquid_weight
+
+    # benchmarks/compare.py's dam break at a coarser spacing: a 1 m column in the corner of a 4 x 1.5 x 3 m box
+    sim = Simulation(load_case("dam-break", overrides={"numerics.dx": 0.1, "body.0.hi": [1.0, 1.0, 1.0],
+                                                       "wall.0.hi": [4.0, 1.5, 3.0]}), None)
+    sim.initialise()
+    s, par, nl, ws = sim.state, sim.par, sim.nl, sim.ws
+    liquid = np.flatnonzero(s.phase == LIQUID)
+    flag = np.ones(s.n, np.bool_)
+    liquid_beside_walls(s.phase, nl.start, nl.nbr, near_walls(s.phase, nl.start, nl.nbr), flag)
+    brute = np.zeros(s.n, np.bool_)
+    for a in liquid:
+        brute[a] = bool(np.any(s.phase[nl.nbr[nl.start[a]:nl.start[a + 1]]] != LIQUID))
+    assert np.array_equal(flag, brute)
+    assert 0 < flag.sum() < liquid.size      # both kinds of row are exercised
+    lw = np.empty(s.n)
+    liquid_weight(s.phase, lw)
+    out = {}
+    for name, marks in (("marked", flag), ("all split", np.ones(s.n, np.bool_))):
+        rho, diag, dp, err = np.zeros(s.n), np.zeros(s.n), np.zeros(s.n), np.zeros(s.n)
+        pc.density_and_increment(s.x, s.m, lw, marks, nl.start, nl.nbr, liquid, par.h, par.sigma, par.sigma_g,
+                                 par.box, par.rho0, s.p.copy(), 1e-6, 0.5, True, par.d_uniform, ws.p_floor, rho, dp,
+                                 err, diag, True)
+        out[name] = rho[liquid], diag[liquid]
+    np.testing.assert_allclose(out["marked"][0], out["all split"][0], rtol=1e-13)
+    np.testing.assert_allclose(out["marked"][1], out["all split"][1], rtol=1e-12)
+    assert np.all(out["marked"][1] > 0.0)

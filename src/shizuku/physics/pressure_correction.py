@@ -70,7 +70,7 @@ from ..kernels import dw_over_r, pair_vector, w
 from ..neighbors import trim_lists
 from ..state import LIQUID
 from .density import density_at, neighbour_density
-from .walls import extrapolate_from_liquid
+from .walls import extrapolate_from_liquid, liquid_beside_walls
 
 
 @njit(inline="always", fastmath=True, cache=True)
@@ -81,14 +81,17 @@ def pressure_coefficient(dp, rho):
 
 
 @njit(inline="always", fastmath=True, cache=True)
-def density_row(x, m, liquid_w, start, nbr, h, sigma, sigma_g, box, a, inv_rho0_2):
+def density_row(x, m, liquid_w, start, nbr, h, sigma, sigma_g, box, a, inv_rho0_2, all_liquid):
     """Summation density rho_a (eq. 1) and the diagonal D_a of the linearised density response
     (module docstring) of liquid particle a, in one neighbour loop.  For D_a, wall neighbours are
     taken to carry dp_a (their extrapolated increment is dominated by the nearest liquid).
     ``liquid_w`` (walls.liquid_weight) splits m_b into its liquid and wall shares without a
     branch on the neighbour's phase, and no test of the distance: W and its gradient are 0
     beyond the support by themselves (kernels.w; measured on the dam break's lists cut to 2h,
-    2 threads: 1.168 -> 1.007 ms a pass)."""
+    2 threads: 1.168 -> 1.007 ms a pass).  ``all_liquid`` (a constant at each call, so that the
+    compiled loop keeps one variant): every neighbour of a is liquid (walls.liquid_beside_walls
+    is False for it), so the split is skipped: neither ``liquid_w`` is read nor the wall sums
+    formed, the same D to round-off."""
     rho_a = m[a] * w(0.0, h, sigma)
     gx = 0.0   # sum_b m_b grad W_ab, all neighbours
     gy = 0.0
@@ -103,8 +106,12 @@ def density_row(x, m, liquid_w, start, nbr, h, sigma, sigma_g, box, a, inv_rho0_
         r2 = dx * dx + dy * dy + dz * dz
         r = np.sqrt(r2)
         mb = m[b]
-        ml = mb * liquid_w[b]    # m_b if b is liquid, else 0
-        mw = mb - ml             # m_b if b is a wall or solid particle, else 0
+        if all_liquid:
+            ml = mb
+            mw = 0.0
+        else:
+            ml = mb * liquid_w[b]    # m_b if b is liquid, else 0
+            mw = mb - ml             # m_b if b is a wall or solid particle, else 0
         rho_a += mb * w(r, h, sigma)
         f = dw_over_r(r, h, sigma_g)
         gx += mb * f * dx
@@ -137,15 +144,19 @@ def inactive(excess, p_a, floor):
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def density_and_increment(x, m, liquid_w, start, nbr, idx, h, sigma, sigma_g, box, rho0, p, dt2, omega,
-                          particle_diagonal, d_uniform, p_floor, rho, dp, err, diag, fresh):
+def density_and_increment(x, m, liquid_w, beside_walls, start, nbr, idx, h, sigma, sigma_g, box, rho0, p, dt2,
+                          omega, particle_diagonal, d_uniform, p_floor, rho, dp, err, diag, fresh):
     """Fused pass: summation density (eq. 1), convergence measure and Jacobi pressure increment
     of the liquid particles ``idx``.
 
     With ``fresh`` the per-particle diagonal D_a is formed in the same neighbour loop and kept
     in ``diag``; otherwise the kept one is used and the loop sums the density alone (the first
     sweep of a step forms it: within the iteration the particles move by a small fraction of
-    dx, and D only scales the increment, so the fixed point rho = rho0 is unchanged).
+    dx, and D only scales the increment, so the fixed point rho = rho0 is unchanged).  The rows
+    of the particles not ``beside_walls`` (walls.liquid_beside_walls) skip the liquid/wall split
+    of :func:`density_row`: on the dam break's state (compare.py, 2168 of 8000 beside a wall) the
+    pass that forms D took 1.388 against 1.539 ms (2 threads, best of 5 x 20), 0.63 against 0.57
+    of benchmarks/pair_ceiling.py's ceiling loop.
     err_a = |rho_a - rho0| / rho0 where the particle is compressed or pressurised, else 0.
     ``sigma`` normalises W, ``sigma_g`` its gradient (kernels.lattice_moments).  The pass runs
     over an index list, not over all particles skipping the walls, so that the threads share
@@ -157,7 +168,10 @@ def density_and_increment(x, m, liquid_w, start, nbr, idx, h, sigma, sigma_g, bo
             rho_a = density_at(x, m, start, nbr, h, sigma, box, a)
             d = d_uniform
         elif fresh:
-            rho_a, d = density_row(x, m, liquid_w, start, nbr, h, sigma, sigma_g, box, a, inv_rho0_2)
+            if beside_walls[a]:
+                rho_a, d = density_row(x, m, liquid_w, start, nbr, h, sigma, sigma_g, box, a, inv_rho0_2, False)
+            else:
+                rho_a, d = density_row(x, m, liquid_w, start, nbr, h, sigma, sigma_g, box, a, inv_rho0_2, True)
             diag[a] = d
         else:
             rho_a = density_at(x, m, start, nbr, h, sigma, box, a)
@@ -318,7 +332,7 @@ def _max_over(err, idx):
 
 
 @njit(cache=True)
-def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigma_g, box, rho0, g, rho, p, dt, omega,
+def correction_loop(x, m, phase, liquid_w, beside_walls, start, nbr, idx, widx, h, sigma, sigma_g, box, rho0, g, rho, p, dt, omega,
                     particle_diagonal, d_uniform, tol, max_iter, warm_start, dp, err, work, p_floor, coef, diag,
                     cut_start, cut_nbr, drift0, diag_move, trim_margin, radius, prev):
     """The whole iteration, compiled (no Python inside the loop).
@@ -329,7 +343,7 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
     whenever the max error has not improved for OMEGA_PATIENCE sweeps.  Returns (sweeps, max
     density error, converged, the relaxation reached).  On return ``rho`` is the summation
     density at the corrected positions and ``p`` the pressure P.  ``liquid_w``: walls.liquid_weight
-    of ``phase``.  ``diag_move``: the Jacobi diagonal is formed again once the particles have moved
+    of ``phase``; ``beside_walls``: walls.liquid_beside_walls of it.  ``diag_move``: the Jacobi diagonal is formed again once the particles have moved
     this many h since (DIAG_MOVE, supplied by :func:`correct_positions` with ``trim_margin``).
     ``radius``: the spectral radius the Chebyshev weights assume (0: plain relaxed Jacobi);
     ``prev``: work array (n,), the previous sweep's increments.  The weights start over (a plain
@@ -378,7 +392,7 @@ def correction_loop(x, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigm
         fresh = sweeps == 0 or moved > diag_move * h
         if fresh:
             moved = 0.0
-        density_and_increment(x, m, liquid_w, start, nbr, idx, h, sigma, sigma_g, box, rho0, p, dt2, w,
+        density_and_increment(x, m, liquid_w, beside_walls, start, nbr, idx, h, sigma, sigma_g, box, rho0, p, dt2, w,
                               particle_diagonal, d_uniform, p_floor, rho, dp, err, diag, fresh)
         emax = _max_over(err, idx)
         if emax <= tol or sweeps >= max_iter:
@@ -494,7 +508,7 @@ ACCELERATIONS = {"chebyshev": True, "none": False}
 
 
 def correct_positions(method: str, cut=None, drift=np.inf, acceleration="none", spectral_radius=0.0, prev=None,
-                      lists_out=None, **kw):
+                      lists_out=None, beside_walls=None, **kw):
     """Run the registered variant ``method``; see :func:`correction_loop` for the arguments.
     Returns (sweeps, max density error, converged, the relaxation reached).  ``lists_out``: a dict
     that receives the lists the last sweep ran over and the bound on the move since their cut
@@ -502,7 +516,9 @@ def correct_positions(method: str, cut=None, drift=np.inf, acceleration="none", 
     ``cut``: the lists cut to (2 + TRIM_MARGIN) h (a NeighborList) at positions the particles have
     moved at most ``drift`` [m] from since, or None.  ``acceleration``: a name in ACCELERATIONS;
     with "chebyshev" the sweeps are accelerated for the spectral radius ``spectral_radius`` of
-    the relaxed Jacobi iteration, ``prev``: work array (n,) (the previous sweep's increments)."""
+    the relaxed Jacobi iteration, ``prev``: work array (n,) (the previous sweep's increments).
+    ``beside_walls``: walls.liquid_beside_walls of ``phase`` over the lists ``start``/``nbr``
+    (formed here from them and ``widx`` when not given)."""
     try:
         particle_diagonal = METHODS[method]
     except KeyError:
@@ -513,6 +529,9 @@ def correct_positions(method: str, cut=None, drift=np.inf, acceleration="none", 
         raise ValueError(f"unknown position-correction acceleration {acceleration!r}; known: {sorted(ACCELERATIONS)}") from None
     if prev is None:
         prev = np.zeros_like(kw["dp"])
+    if beside_walls is None:
+        beside_walls = np.empty(kw["phase"].shape[0], np.bool_)
+        liquid_beside_walls(kw["phase"], kw["start"], kw["nbr"], kw["widx"], beside_walls)
     if cut is None:
         cut_start, cut_nbr, drift = kw["start"], kw["nbr"], np.inf
     else:
@@ -524,7 +543,7 @@ def correct_positions(method: str, cut=None, drift=np.inf, acceleration="none", 
     kw.setdefault("trim_margin", TRIM_MARGIN)
     sweeps, err, ok, omega, start, nbr, moved = correction_loop(
         particle_diagonal=particle_diagonal, cut_start=cut_start, cut_nbr=cut_nbr, drift0=float(drift),
-        radius=float(spectral_radius) if accelerated else 0.0, prev=prev, **kw)
+        radius=float(spectral_radius) if accelerated else 0.0, prev=prev, beside_walls=beside_walls, **kw)
     if lists_out is not None:
         lists_out.update(start=start, nbr=nbr, drift=float(moved))
     return sweeps, err, ok, omega

@@ -72,6 +72,29 @@ def _rows_with_neighbour(phase, start, nbr, liquid_rows, target, out):
                 break
 
 
+@njit(parallel=True, cache=True)
+def _mark_liquid_neighbours(phase, start, nbr, rows, out):
+    """out_b = True for every liquid b in the lists of the particles ``rows`` (others untouched;
+    two rows may mark the same b, both writing True)."""
+    for i in prange(rows.shape[0]):
+        a = rows[i]
+        for k in range(start[a], start[a + 1]):
+            b = nbr[k]
+            if phase[b] == LIQUID:
+                out[b] = True
+
+
+def liquid_beside_walls(phase, start, nbr, widx, out):
+    """out_a = whether a is a liquid particle with a wall or solid particle in its neighbour list.
+    Found from the lists of ``widx`` (:func:`near_walls` of the same lists) alone: the lists are
+    symmetric, so each such liquid particle is in one of theirs.  The pass that forms the Jacobi
+    diagonal reads it (pressure_correction.density_row: the other rows skip the liquid/wall
+    split).  On the collision, with no walls, this costs nothing; on the dam break (compare.py's
+    state) 0.06 ms at 2 threads."""
+    out[:] = False
+    _mark_liquid_neighbours(phase, start, nbr, widx, out)
+
+
 def liquid_next_to_walls(phase, start, nbr):
     """Indices of the liquid particles with a wall particle (of a geometric wall, not a solidified
     one) in their neighbour list.  A point inside a wall's solid region lies within sqrt(3)/2 dx
