@@ -122,7 +122,11 @@ def fit_curvatures(xs, ns, start, nbr, r_fit, box, delta, k1, k2, height, nfit, 
     system allocated per particle, 1.67 ms so (best of 15; the curvatures agree to 2e-15
     relative, the well-posed fits are the same).  The normal equations' 21 moments are summed in
     scalars rather than into A and b per neighbour: 1.76-1.97 -> 1.33-1.41 ms a step
-    (benchmarks/profile_step.py, 200 steps resumed at t = 2 s, alternating, 2 threads)."""
+    (benchmarks/profile_step.py, 200 steps resumed at t = 2 s, alternating, 2 threads).  A
+    neighbour that does not count (its normal more than 60 degrees off, or beyond r_fit) is
+    given weight 0 instead of being skipped past the sums: without that branch LLVM vectorises
+    the loop, 1.24 -> 0.715 ms (2.46 -> 1.42 ms on 1 thread; the same state, best of 5 x 20;
+    the curvatures agree to 2e-15 relative, the same fits well posed)."""
     r2f = r_fit * r_fit
     m = xs.shape[0]
     chunks = min(m, 64)
@@ -158,18 +162,17 @@ def fit_curvatures(xs, ns, start, nbr, r_fit, box, delta, k1, k2, height, nfit, 
             count = 0
             for k in range(start[i], start[i + 1]):
                 j = nbr[k]
-                if nx * ns[j, 0] + ny * ns[j, 1] + nz * ns[j, 2] < 0.5:
-                    continue
                 dx, dy, dz = pair_vector(xs, xs, j, i, box)
                 r2 = dx * dx + dy * dy + dz * dz
-                if r2 >= r2f:
-                    continue
+                # a neighbour whose normal is more than 60 degrees off, or beyond r_fit, takes
+                # weight 0: a select, not a branch past the sums (see the docstring)
+                take = nx * ns[j, 0] + ny * ns[j, 1] + nz * ns[j, 2] >= 0.5 and r2 < r2f
                 # coordinates in units of r_fit keep the normal equations well conditioned
                 u = (t1x * dx + t1y * dy + t1z * dz) / r_fit
                 v = (t2x * dx + t2y * dy + t2z * dz) / r_fit
                 wv = (nx * dx + ny * dy + nz * dz) / r_fit
                 q = 1.0 - r2 / r2f
-                wt = q * q
+                wt = q * q if take else 0.0
                 wtu = wt * u
                 wtv = wt * v
                 wtuu = wtu * u
@@ -196,7 +199,7 @@ def fit_curvatures(xs, ns, start, nbr, r_fit, box, delta, k1, k2, height, nfit, 
                 buu += wtuu * wv
                 buv += wtuv * wv
                 bvv += wtvv * wv
-                count += 1
+                count += 1 if take else 0
             # A[p, s] = sum wt phi_p phi_s over phi = (1, u, v, u^2, uv, v^2)
             A[0, 0] = s0
             A[0, 1] = su
