@@ -53,7 +53,7 @@ def fresh_pass(s, nl, par, ws, p) -> None:
     """The density pass that forms the Jacobi diagonal, with the step's marking of the liquid
     beside walls (walls.liquid_beside_walls, whose rows skip the liquid/wall split) counted in:
     that marking serves this pass alone."""
-    walls.liquid_beside_walls(s.phase, nl.start, nl.nbr, ws.near_walls, ws.beside_walls)
+    walls.liquid_beside_walls(s.phase, nl.start, nl.nbr, ws.near_walls, ws.beside_walls, nl.wall_rows)
     pc.density_and_increment(s.x, s.m, ws.liquid_w, ws.beside_walls, nl.start, nl.nbr, ws.liquid, par.h, par.sigma,
                              par.sigma_g, par.box, par.rho0, p, 1e-6, 0.5, True, par.d_uniform, ws.p_floor, s.rho,
                              ws.dp, ws.err, ws.diag, True)

@@ -26,18 +26,24 @@ class NeighborList:
     radius: float        # list radius [m] (support + skin)
     x_built: np.ndarray  # positions at build time (for the skin criterion)
     max_count: int = 0   # longest list of a built (non-wall) particle: the next build's buffer hint
+    # (N,) bool: the rows, of liquid or solid particles, with a wall particle in them at the build
+    # (build_material_and_wall_lists; None where not formed).  Wall particles never change phase
+    # between builds, and a cut keeps a row's entries or fewer, so it holds for every cut.
+    wall_rows: np.ndarray | None = None
 
     def head(self, n: int) -> "NeighborList":
         """The lists of the first ``n`` particles (those past them are empty: the far walls)."""
-        return self if n == self.start.shape[0] - 1 else NeighborList(self.start[:n + 1], self.nbr, self.radius,
-                                                                        self.x_built, self.max_count)
+        if n == self.start.shape[0] - 1:
+            return self
+        return NeighborList(self.start[:n + 1], self.nbr, self.radius, self.x_built, self.max_count,
+                            None if self.wall_rows is None else self.wall_rows[:n])
 
     def cut(self, x: np.ndarray, radius: float, box: np.ndarray) -> "NeighborList":
         """These lists cut to the pairs closer than ``radius`` at the positions ``x``, every row
         in its order (:func:`trim_lists`): a pass at those positions over pairs within ``radius``
         finds the same ones over fewer entries."""
         start, nbr = trim_lists(x, self.start, self.nbr, float(radius), box)
-        return NeighborList(start, nbr, float(radius), self.x_built, self.max_count)
+        return NeighborList(start, nbr, float(radius), self.x_built, self.max_count, self.wall_rows)
 
     def max_displacement(self, x: np.ndarray, box: np.ndarray) -> float:
         return float(_max_disp(x[:self.x_built.shape[0]], self.x_built, box))   # (rows past it: far walls)
@@ -405,10 +411,11 @@ def brute_force(x: np.ndarray, radius: float, box: np.ndarray) -> list[set[int]]
 
 
 @njit(parallel=True, cache=True)
-def _with_wall_lists(start, nbr, is_wall, chunks):
+def _with_wall_lists(start, nbr, is_wall, chunks, wall_rows):
     """CSR lists of the material particles plus, for every wall particle that appears in them,
     the list of the material particles it neighbours (the transpose: lists are symmetric, so no
-    distance test is needed).  Wall rows hold no wall neighbours: every kernel that runs over a
+    distance test is needed).  ``wall_rows`` (out, (n,) bool): whether a material row has a wall
+    particle in it, found on the way (NeighborList.wall_rows).  Wall rows hold no wall neighbours: every kernel that runs over a
     wall particle's list (pressure and ghost extrapolation) reads only liquid and solid ones.
     The material rows are split into ``chunks`` ranges, done in parallel: each counts, then
     writes, its own share of every wall row, behind the shares of the ranges before it, so a wall
@@ -418,12 +425,14 @@ def _with_wall_lists(start, nbr, is_wall, chunks):
     share = np.zeros((chunks, n), np.int32)   # per range of rows: the entries of each wall row
     for c in prange(chunks):
         for a in range(c * n // chunks, (c + 1) * n // chunks):
+            wall_rows[a] = False
             if is_wall[a]:
                 continue
             for k in range(start[a], start[a + 1]):
                 b = nbr[k]
                 if is_wall[b]:
                     share[c, b] += 1
+                    wall_rows[a] = True
     off = np.zeros(n + 1, np.int64)
     for a in range(n):
         if is_wall[a]:
@@ -463,11 +472,12 @@ def build_material_and_wall_lists(x: np.ndarray, is_wall: np.ndarray, grid: Grid
     ``n_total``: the lists cover the first ``x.shape[0]`` of that many particles; the rest (far
     walls) get empty rows."""
     nl = build_lists(x, ~is_wall, grid, cell_start, radius, periodic, box, cap_hint)
+    wall_rows = np.zeros(x.shape[0] if n_total is None else max(n_total, x.shape[0]), np.bool_)
     start, nbr = ((nl.start, nl.nbr) if not is_wall.any()
-                  else _with_wall_lists(nl.start, nl.nbr, is_wall, numba.get_num_threads()))
+                  else _with_wall_lists(nl.start, nl.nbr, is_wall, numba.get_num_threads(), wall_rows))
     if n_total is not None and n_total > x.shape[0]:
         start = np.concatenate([start, np.full(n_total - x.shape[0], start[-1], start.dtype)])
-    return NeighborList(start, nbr, radius, nl.x_built, nl.max_count)
+    return NeighborList(start, nbr, radius, nl.x_built, nl.max_count, wall_rows)
 
 
 @njit(cache=True)

@@ -140,7 +140,7 @@ def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=N
     ws.liquid = np.flatnonzero(s.phase == LIQUID)
     ws.near_walls = walls.near_walls(s.phase, start, nbr)
     walls.liquid_weight(s.phase, ws.liquid_w)
-    walls.liquid_beside_walls(s.phase, start, nbr, ws.near_walls, ws.beside_walls)
+    walls.liquid_beside_walls(s.phase, start, nbr, ws.near_walls, ws.beside_walls, nl.wall_rows)
     # the lists carry the skin (at 2.3 h, a third of their entries lie beyond the support): the
     # passes at the step's start positions run over them cut to the support (neighbors.trim_lists),
     # where enough of them run to repay the cut: surface tension (with its curvature and net-force

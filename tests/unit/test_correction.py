@@ -5,7 +5,7 @@ import numpy as np
 from shizuku.physics import pressure_correction as pc
 from shizuku.physics.walls import near_walls
 from shizuku.run import Simulation
-from shizuku.state import LIQUID
+from shizuku.state import LIQUID, SOLID
 
 
 def _correct(sim, omega, **extra):
@@ -136,6 +136,18 @@ def test_rows_beside_walls_are_marked_and_the_others_skip_the_split_to_round_off
         brute[a] = bool(np.any(s.phase[nl.nbr[nl.start[a]:nl.start[a + 1]]] != LIQUID))
     assert np.array_equal(flag, brute)
     assert 0 < flag.sum() < liquid.size      # both kinds of row are exercised
+    # the same from the rows the build found with a wall, and with solids (which may appear
+    # between builds) marked from their own rows: a slab of the column turned solid
+    quick = np.ones(s.n, np.bool_)
+    liquid_beside_walls(s.phase, nl.start, nl.nbr, near_walls(s.phase, nl.start, nl.nbr), quick, nl.wall_rows)
+    assert np.array_equal(quick, brute)
+    phase = s.phase.copy()
+    phase[(phase == LIQUID) & (np.abs(s.x[:, 0] - 0.5) < 0.1)] = SOLID
+    brute_s = np.zeros(s.n, np.bool_)
+    for a in np.flatnonzero(phase == LIQUID):
+        brute_s[a] = bool(np.any(phase[nl.nbr[nl.start[a]:nl.start[a + 1]]] != LIQUID))
+    liquid_beside_walls(phase, nl.start, nl.nbr, near_walls(phase, nl.start, nl.nbr), quick, nl.wall_rows)
+    assert np.array_equal(quick, brute_s) and brute_s.sum() > brute.sum()
     lw = np.empty(s.n)
     liquid_weight(s.phase, lw)
     out = {}

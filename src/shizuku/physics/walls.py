@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..kernels import pair_vector, w
-from ..state import LIQUID, WALL
+from ..state import LIQUID, SOLID, WALL
 
 
 @njit(parallel=True, fastmath=True, cache=True)
@@ -84,15 +84,24 @@ def _mark_liquid_neighbours(phase, start, nbr, rows, out):
                 out[b] = True
 
 
-def liquid_beside_walls(phase, start, nbr, widx, out):
+def liquid_beside_walls(phase, start, nbr, widx, out, wall_rows=None):
     """out_a = whether a is a liquid particle with a wall or solid particle in its neighbour list.
-    Found from the lists of ``widx`` (:func:`near_walls` of the same lists) alone: the lists are
-    symmetric, so each such liquid particle is in one of theirs.  The pass that forms the Jacobi
-    diagonal reads it (pressure_correction.density_row: the other rows skip the liquid/wall
-    split).  On the collision, with no walls, this costs nothing; on the dam break (compare.py's
-    state) 0.06 ms at 2 threads."""
-    out[:] = False
-    _mark_liquid_neighbours(phase, start, nbr, widx, out)
+    Found from the lists of ``widx`` (:func:`near_walls` of the same lists): the lists are
+    symmetric, so each such liquid particle is in one of theirs.  ``wall_rows``: the rows with a
+    wall particle, as the lists' build found them (neighbors.NeighborList.wall_rows); then only
+    the solid particles of ``widx`` are walked (wall particles keep their phase between builds,
+    solids may not).  The pass that forms the Jacobi diagonal reads it
+    (pressure_correction.density_row: the other rows skip the liquid/wall split).  On the dam
+    break of benchmarks/compare.py, walking every row of ``widx`` took 0.06 ms at 2 threads; with
+    the build's rows and no solid, one copy."""
+    if wall_rows is None:
+        out[:] = False
+        _mark_liquid_neighbours(phase, start, nbr, widx, out)
+        return
+    out[:] = wall_rows & (phase == LIQUID)
+    solids = widx[phase[widx] == SOLID]
+    if solids.shape[0]:
+        _mark_liquid_neighbours(phase, start, nbr, solids, out)
 
 
 def liquid_next_to_walls(phase, start, nbr):
