@@ -9,8 +9,8 @@ on the same neighbour lists:
   the liquid particles (numba, parallel over an index list as the passes, fastmath), nothing else;
 * ``density pass`` — the correction's fused density + convergence + pressure-increment pass, as
   in every sweep after the first of a step (the Jacobi diagonal kept), and ``with diagonal`` as in
-  the first sweep (the diagonal formed in the same loop; timed with the marking of the liquid
-  beside walls it reads, walls.liquid_beside_walls);
+  the first sweep (the diagonal formed in the same loop; timed with the step's marking of the
+  liquid beside walls it reads, walls.liquid_beside_walls, from the lists' wall rows);
 * ``shift pass`` — the correction's pressure-gradient displacement pass.
 
 Prints list entries per second for each and the ratio to the ceiling (issue 6 target: >= 60 %),
@@ -102,9 +102,10 @@ def main() -> None:
         p_shift = p.copy()
         best = timed_interleaved({
             "ceiling": lambda: ceiling_density(s.x, s.m, nl.start, nl.nbr, liq, par.h, par.sigma, par.box, out),
-            "density": lambda: pc.density_and_increment(s.x, s.m, ws.liquid_w, ws.beside_walls, nl.start, nl.nbr, ws.liquid, par.h,
-                                                        par.sigma, par.sigma_g, par.box, par.rho0, p, 1e-6, 0.5, True,
-                                                        par.d_uniform, ws.p_floor, s.rho, ws.dp, ws.err, ws.diag, False),
+            "density": lambda: pc.density_and_increment(s.x, s.m, ws.liquid_w, ws.beside_walls, nl.start, nl.nbr,
+                                                        ws.liquid, par.h, par.sigma, par.sigma_g, par.box, par.rho0, p,
+                                                        1e-6, 0.5, True, par.d_uniform, ws.p_floor, s.rho, ws.dp,
+                                                        ws.err, ws.diag, False),
             "fresh": lambda: fresh_pass(s, nl, par, ws, p),
             "shift": lambda: pc.shift(s.x, s.m, s.phase, nl.start, nl.nbr, ws.liquid, ws.near_walls, par.h, par.sigma_g,
                                       par.box, par.rho0, s.rho, 1e-6, ws.dp, p_shift, ws.coef, ws.vec),

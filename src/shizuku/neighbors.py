@@ -415,8 +415,9 @@ def _with_wall_lists(start, nbr, is_wall, chunks, wall_rows):
     """CSR lists of the material particles plus, for every wall particle that appears in them,
     the list of the material particles it neighbours (the transpose: lists are symmetric, so no
     distance test is needed).  ``wall_rows`` (out, (n,) bool): whether a material row has a wall
-    particle in it, found on the way (NeighborList.wall_rows).  Wall rows hold no wall neighbours: every kernel that runs over a
-    wall particle's list (pressure and ghost extrapolation) reads only liquid and solid ones.
+    particle in it, found on the way (NeighborList.wall_rows).  Wall rows hold no wall
+    neighbours: every kernel that runs over a wall particle's list (pressure and ghost
+    extrapolation) reads only liquid and solid ones.
     The material rows are split into ``chunks`` ranges, done in parallel: each counts, then
     writes, its own share of every wall row, behind the shares of the ranges before it, so a wall
     row lists its material neighbours in increasing order, as a serial pass would (dam break,

@@ -332,9 +332,9 @@ def _max_over(err, idx):
 
 
 @njit(cache=True)
-def correction_loop(x, m, phase, liquid_w, beside_walls, start, nbr, idx, widx, h, sigma, sigma_g, box, rho0, g, rho, p, dt, omega,
-                    particle_diagonal, d_uniform, tol, max_iter, warm_start, dp, err, work, p_floor, coef, diag,
-                    cut_start, cut_nbr, drift0, diag_move, trim_margin, radius, prev):
+def correction_loop(x, m, phase, liquid_w, beside_walls, start, nbr, idx, widx, h, sigma, sigma_g, box, rho0, g, rho,
+                    p, dt, omega, particle_diagonal, d_uniform, tol, max_iter, warm_start, dp, err, work, p_floor,
+                    coef, diag, cut_start, cut_nbr, drift0, diag_move, trim_margin, radius, prev):
     """The whole iteration, compiled (no Python inside the loop).
 
     With ``warm_start`` the increments add to the pressure already in ``p`` (the previous step's
@@ -343,8 +343,9 @@ def correction_loop(x, m, phase, liquid_w, beside_walls, start, nbr, idx, widx, 
     whenever the max error has not improved for OMEGA_PATIENCE sweeps.  Returns (sweeps, max
     density error, converged, the relaxation reached).  On return ``rho`` is the summation
     density at the corrected positions and ``p`` the pressure P.  ``liquid_w``: walls.liquid_weight
-    of ``phase``; ``beside_walls``: walls.liquid_beside_walls of it.  ``diag_move``: the Jacobi diagonal is formed again once the particles have moved
-    this many h since (DIAG_MOVE, supplied by :func:`correct_positions` with ``trim_margin``).
+    of ``phase``; ``beside_walls``: walls.liquid_beside_walls of it.  ``diag_move``: the Jacobi
+    diagonal is formed again once the particles have moved this many h since (DIAG_MOVE,
+    supplied by :func:`correct_positions` with ``trim_margin``).
     ``radius``: the spectral radius the Chebyshev weights assume (0: plain relaxed Jacobi);
     ``prev``: work array (n,), the previous sweep's increments.  The weights start over (a plain
     sweep, then :func:`chebyshev_weight` from 1) after CHEBYSHEV_DELAY plain sweeps, after a
@@ -392,8 +393,8 @@ def correction_loop(x, m, phase, liquid_w, beside_walls, start, nbr, idx, widx, 
         fresh = sweeps == 0 or moved > diag_move * h
         if fresh:
             moved = 0.0
-        density_and_increment(x, m, liquid_w, beside_walls, start, nbr, idx, h, sigma, sigma_g, box, rho0, p, dt2, w,
-                              particle_diagonal, d_uniform, p_floor, rho, dp, err, diag, fresh)
+        density_and_increment(x, m, liquid_w, beside_walls, start, nbr, idx, h, sigma, sigma_g, box, rho0, p, dt2,
+                              w, particle_diagonal, d_uniform, p_floor, rho, dp, err, diag, fresh)
         emax = _max_over(err, idx)
         if emax <= tol or sweeps >= max_iter:
             break
