@@ -240,7 +240,7 @@ class Simulation:
                                                           cap_hint=self.nl.max_count if self.nl is not None else 0,
                                                           n_total=s.n)
         self.ws = Workspace.ensure(self.ws, s.n)
-        self._guard_rows = walls.liquid_next_to_walls(s.phase[:na], self.nl.start[:na + 1], self.nl.nbr)
+        self._guard_rows = walls.liquid_next_to_walls(s.phase[:na], self.nl.wall_rows[:na])
         if self.heat is not None:
             if reselected or self.heat.wall_fixed.shape[0] != s.n:
                 self.heat.reorder(s)

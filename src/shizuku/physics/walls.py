@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..kernels import pair_vector, w
-from ..state import LIQUID, SOLID, WALL
+from ..state import LIQUID, SOLID
 
 
 @njit(parallel=True, fastmath=True, cache=True)
@@ -59,15 +59,15 @@ def liquid_weight(phase, out):
 
 
 @njit(parallel=True, cache=True)
-def _rows_with_neighbour(phase, start, nbr, liquid_rows, target, out):
-    """out_a = whether row a, a liquid one if ``liquid_rows`` else a wall or solid one, has a
-    neighbour of phase ``target`` in its list (False for the other rows)."""
+def _rows_with_neighbour(phase, start, nbr, out):
+    """out_a = whether a wall or solid row a has a liquid neighbour in its list (False for the
+    liquid rows)."""
     for a in prange(phase.shape[0]):
         out[a] = False
-        if (phase[a] == LIQUID) != liquid_rows:
+        if phase[a] == LIQUID:
             continue
         for k in range(start[a], start[a + 1]):
-            if phase[nbr[k]] == target:
+            if phase[nbr[k]] == LIQUID:
                 out[a] = True
                 break
 
@@ -104,15 +104,14 @@ def liquid_beside_walls(phase, start, nbr, widx, out, wall_rows=None):
         _mark_liquid_neighbours(phase, start, nbr, solids, out)
 
 
-def liquid_next_to_walls(phase, start, nbr):
+def liquid_next_to_walls(phase, wall_rows):
     """Indices of the liquid particles with a wall particle (of a geometric wall, not a solidified
-    one) in their neighbour list.  A point inside a wall's solid region lies within sqrt(3)/2 dx
-    of one of the wall's particles, which fill it on a lattice, so while the lists hold every pair
-    within 2h only these liquid particles can have entered a wall: the non-penetration guard
-    (geometry.push_out_of_walls, run twice a step) tests them alone."""
-    flag = np.empty(phase.shape[0], np.bool_)
-    _rows_with_neighbour(phase, start, nbr, True, WALL, flag)
-    return np.flatnonzero(flag)
+    one) in their neighbour list: ``wall_rows`` as the lists' build found them
+    (neighbors.NeighborList.wall_rows, at the same phases).  A point inside a wall's solid region
+    lies within sqrt(3)/2 dx of one of the wall's particles, which fill it on a lattice, so while
+    the lists hold every pair within 2h only these liquid particles can have entered a wall: the
+    non-penetration guard (geometry.push_out_of_walls, run twice a step) tests them alone."""
+    return np.flatnonzero(wall_rows & (phase == LIQUID))
 
 
 def near_walls(phase, start, nbr):
@@ -123,5 +122,5 @@ def near_walls(phase, start, nbr):
     no pair loop over walls: late in the film 15,000 solid particles and the walls under them
     have lists but no liquid near."""
     flag = np.empty(phase.shape[0], np.bool_)
-    _rows_with_neighbour(phase, start, nbr, False, LIQUID, flag)
+    _rows_with_neighbour(phase, start, nbr, flag)
     return np.flatnonzero(flag)
