@@ -81,6 +81,64 @@ def solve_sym3(a00, a01, a02, a11, a12, a22, b0, b1, b2):
             (c02 * b0 + c12 * b1 + c22 * b2) * inv)
 
 
+@njit(inline="always", fastmath=True, cache=True)
+def renormalisation_row(x, m, vol, start, nbr, a, h, sigma_g, box, lam, normal, grad_c, with_p, coef, grad_p):
+    """One liquid row of :func:`renormalisation`: B_a, grad C_a (and, ``with_p``, the predictor's
+    sum) over a's list, then lambda_a and n_a (Marrone et al. eqs. 3 and 5).  Inlined with
+    ``with_p`` a constant, so that the loop of each variant carries only its own sums."""
+    b00 = 0.0
+    b01 = 0.0
+    b02 = 0.0
+    b11 = 0.0
+    b12 = 0.0
+    b22 = 0.0
+    cx = 0.0
+    cy = 0.0
+    cz = 0.0
+    sx = 0.0
+    sy = 0.0
+    sz = 0.0
+    ca = coef[a] if with_p else 0.0
+    for k in range(start[a], start[a + 1]):
+        b = nbr[k]
+        dx, dy, dz = pair_vector(x, x, a, b, box)
+        g = dw_over_r(math.sqrt(dx * dx + dy * dy + dz * dz), h, sigma_g)
+        f = vol[b] * g   # V_b grad_a W_ab = f (x_a - x_b)
+        if with_p:
+            c = pressure_gradient_pair(ca, coef[b], m[b], g)
+            sx += c * dx
+            sy += c * dy
+            sz += c * dz
+        # (x_b - x_a) (x) grad_a W_ab = -f r r^T
+        b00 -= f * dx * dx
+        b01 -= f * dx * dy
+        b02 -= f * dx * dz
+        b11 -= f * dy * dy
+        b12 -= f * dy * dz
+        b22 -= f * dz * dz
+        cx += f * dx
+        cy += f * dy
+        cz += f * dz
+    grad_c[a, 0] = cx
+    grad_c[a, 1] = cy
+    grad_c[a, 2] = cz
+    if with_p:
+        grad_p[a, 0] = sx
+        grad_p[a, 1] = sy
+        grad_p[a, 2] = sz
+    lam[a] = sym3_min_eigenvalue(b00, b01, b02, b11, b12, b22)
+    nx, ny, nz = solve_sym3(b00, b01, b02, b11, b12, b22, -cx, -cy, -cz)
+    nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+    if nn > 0.0:
+        normal[a, 0] = nx / nn
+        normal[a, 1] = ny / nn
+        normal[a, 2] = nz / nn
+    else:
+        normal[a, 0] = 0.0
+        normal[a, 1] = 0.0
+        normal[a, 2] = 0.0
+
+
 @njit(parallel=True, fastmath=True, cache=True)
 def renormalisation(x, m, rho, phase, start, nbr, idx, h, sigma_g, box, rho0, lam, normal, grad_c, with_p, coef,
                     grad_p):
@@ -93,9 +151,12 @@ def renormalisation(x, m, rho, phase, start, nbr, idx, h, sigma_g, box, rho0, la
     With ``with_p`` the same loop also forms the pressure predictor's sum (fused: the pairs, their
     distance and gradient are shared), grad_p_a = sum_b m_b (c_a + c_b) grad_a W_ab with
     c = P / rho^2 per particle in ``coef`` (pressure_correction.predictor_coefficients,
-    pressure_gradient_pair); otherwise ``coef`` and ``grad_p`` are not read.  Measured on the
-    collided drop (2 threads, best of 7 x 30): 1.49-1.51 ms against 2.14-2.17 ms for this pass and
-    the predictor's own."""
+    pressure_gradient_pair); otherwise ``coef`` and ``grad_p`` are not read.
+
+    The two variants are two loops over :func:`renormalisation_row` with ``with_p`` a constant.
+    A run-time ``with_p`` tested inside the pair loop kept LLVM from vectorising it: on the dam
+    break of benchmarks/compare.py (8000 liquid rows, 661,000 entries; 2 threads, best of 5 x 20)
+    5.23 -> 1.74 ms without the predictor's sum and 5.94 -> 2.22 ms with it (2026-12-17)."""
     n = x.shape[0]
     for a in prange(n):
         if phase[a] != LIQUID:
@@ -104,59 +165,14 @@ def renormalisation(x, m, rho, phase, start, nbr, idx, h, sigma_g, box, rho0, la
                 normal[a, k] = 0.0
                 grad_c[a, k] = 0.0
     vol = neighbour_volumes(m, rho, phase, rho0)
-    for i in prange(idx.shape[0]):
-        a = idx[i]
-        b00 = 0.0
-        b01 = 0.0
-        b02 = 0.0
-        b11 = 0.0
-        b12 = 0.0
-        b22 = 0.0
-        cx = 0.0
-        cy = 0.0
-        cz = 0.0
-        sx = 0.0
-        sy = 0.0
-        sz = 0.0
-        ca = coef[a] if with_p else 0.0
-        for k in range(start[a], start[a + 1]):
-            b = nbr[k]
-            dx, dy, dz = pair_vector(x, x, a, b, box)
-            g = dw_over_r(math.sqrt(dx * dx + dy * dy + dz * dz), h, sigma_g)
-            f = vol[b] * g   # V_b grad_a W_ab = f (x_a - x_b)
-            if with_p:
-                c = pressure_gradient_pair(ca, coef[b], m[b], g)
-                sx += c * dx
-                sy += c * dy
-                sz += c * dz
-            # (x_b - x_a) (x) grad_a W_ab = -f r r^T
-            b00 -= f * dx * dx
-            b01 -= f * dx * dy
-            b02 -= f * dx * dz
-            b11 -= f * dy * dy
-            b12 -= f * dy * dz
-            b22 -= f * dz * dz
-            cx += f * dx
-            cy += f * dy
-            cz += f * dz
-        grad_c[a, 0] = cx
-        grad_c[a, 1] = cy
-        grad_c[a, 2] = cz
-        if with_p:
-            grad_p[a, 0] = sx
-            grad_p[a, 1] = sy
-            grad_p[a, 2] = sz
-        lam[a] = sym3_min_eigenvalue(b00, b01, b02, b11, b12, b22)
-        nx, ny, nz = solve_sym3(b00, b01, b02, b11, b12, b22, -cx, -cy, -cz)
-        nn = math.sqrt(nx * nx + ny * ny + nz * nz)
-        if nn > 0.0:
-            normal[a, 0] = nx / nn
-            normal[a, 1] = ny / nn
-            normal[a, 2] = nz / nn
-        else:
-            normal[a, 0] = 0.0
-            normal[a, 1] = 0.0
-            normal[a, 2] = 0.0
+    if with_p:
+        for i in prange(idx.shape[0]):
+            renormalisation_row(x, m, vol, start, nbr, idx[i], h, sigma_g, box, lam, normal, grad_c, True, coef,
+                                grad_p)
+    else:
+        for i in prange(idx.shape[0]):
+            renormalisation_row(x, m, vol, start, nbr, idx[i], h, sigma_g, box, lam, normal, grad_c, False, coef,
+                                grad_p)
 
 
 @njit(parallel=True, fastmath=True, cache=True)
