@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from . import config as C
 from .errors import CaseError
@@ -120,6 +121,53 @@ def push_out_of_walls(walls, x: np.ndarray, t: float) -> int:
     return int(bad.size)
 
 
+FACES = ("-x", "+x", "-y", "+y", "-z", "+z")   # face 2 k + side of axis k (side 0: below lo, 1: above hi)
+
+
+@njit(cache=True)
+def _in_box_shell(p, rows, lo, hi, th, closed, gate, out):
+    """out_i: local point p_i lies in a container's solid shell (:meth:`BoxContainer.inside`):
+    within the outer box [lo - th, hi + th], beyond some closed face of the inside box [lo, hi]
+    (face f = FACES[f]; ``closed[f]``), beyond no open face, and not in the open gate's region
+    (``gate``: its face, -1 for none or not yet open: beyond that face, strictly within the inside
+    range of the other two axes).  ``rows``: only these points are tested (False elsewhere);
+    empty: all.  The same comparisons as the numpy masks it replaces, so the same answer
+    (tests/unit/test_geometry.py), compiled: on the dam break of benchmarks/compare.py the
+    per-step check of the 8000 liquid particles took 0.82 -> 0.19 ms and the guard's test of
+    the 2700 beside the walls 0.26 -> 0.07 ms (2026-12-17).  Serial: run in parallel, the
+    guard's call took 0.11 ms on a freshly gathered array, against 0.05 ms so."""
+    every = rows.shape[0] == 0
+    for i in range(p.shape[0]):
+        if not (every or rows[i]):
+            out[i] = False
+            continue
+        within = True
+        beyond_closed = False
+        beyond_open = False
+        for k in range(3):
+            v = p[i, k]
+            if not (v > lo[k] - th and v < hi[k] + th):
+                within = False
+            for side in range(2):
+                if (v < lo[k]) if side == 0 else (v > hi[k]):
+                    if closed[2 * k + side]:
+                        beyond_closed = True
+                    else:
+                        beyond_open = True
+        in_gate = False
+        if gate >= 0:
+            ax = gate // 2
+            v = p[i, ax]
+            in_gate = (v < lo[ax]) if gate % 2 == 0 else (v > hi[ax])
+            for j in range(3):
+                if j != ax and not (p[i, j] > lo[j] and p[i, j] < hi[j]):
+                    in_gate = False
+        out[i] = within and beyond_closed and not beyond_open and not in_gate
+
+
+_ALL_ROWS = np.zeros(0, np.bool_)
+
+
 class BoxContainer:
     """A container whose inside is [lo, hi] (in its own frame, tilted by ``tilt_deg`` about y);
     wall layers fill the shell around it except on open faces."""
@@ -134,6 +182,7 @@ class BoxContainer:
         self.T = spec.temperature_C
         self.dx = dx
         self.layers = layers
+        self._closed = np.array([f not in self.open for f in FACES], np.bool_)
 
     def _face_masks(self, p: np.ndarray) -> dict[str, np.ndarray]:
         return {f"{s}{a}": (p[:, k] < self.lo[k]) if s == "-" else (p[:, k] > self.hi[k])
@@ -168,15 +217,16 @@ class BoxContainer:
             release[self._gate_region(p, {k: v[shell] for k, v in faces.items()})] = self.gate_open_time
         return self.tilt.world(p), release
 
-    def inside(self, x: np.ndarray, t: float) -> np.ndarray:
-        """Points inside this container's solid shell (the region its wall particles fill)."""
-        x = self.tilt.local(x)
-        t_ = self.layers * self.dx
-        within = np.all((x > self.lo - t_) & (x < self.hi + t_), axis=1)
-        shell, faces = self._shell(x)
-        if self.gate and t >= self.gate_open_time:
-            shell &= ~self._gate_region(x, faces)
-        return within & shell
+    def inside(self, x: np.ndarray, t: float, rows: np.ndarray | None = None) -> np.ndarray:
+        """Points inside this container's solid shell (the region its wall particles fill), at time
+        ``t`` (an open gate's region is free).  ``rows``: a mask; only those points are tested,
+        the others are False (:func:`_in_box_shell`)."""
+        p = self.tilt.local(x)
+        out = np.empty(p.shape[0], np.bool_)
+        gate = FACES.index(self.gate) if self.gate and t >= self.gate_open_time else -1
+        _in_box_shell(p, _ALL_ROWS if rows is None else rows, self.lo, self.hi, self.layers * self.dx, self._closed,
+                      gate, out)
+        return out
 
 
     def exits(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -226,7 +276,13 @@ class InclinedPlane:
         p = self.origin + loc[:, :1] * self.down + loc[:, 1:2] * self.ey + loc[:, 2:3] * self.normal
         return p, np.full(p.shape[0], np.inf)
 
-    def inside(self, x: np.ndarray, t: float) -> np.ndarray:
+    def inside(self, x: np.ndarray, t: float, rows: np.ndarray | None = None) -> np.ndarray:
+        """Points inside the slab below the plane's surface; ``rows``: a mask, as for
+        :meth:`BoxContainer.inside`."""
+        if rows is not None:
+            out = np.zeros(x.shape[0], np.bool_)
+            out[rows] = self.inside(x[rows], t)
+            return out
         d = x - self.origin
         s, y, n = d @ self.down, d @ self.ey, d @ self.normal
         return (s > 0) & (s < self.length) & (np.abs(y) < self.width / 2) & (n < 0) & (n > -self.layers * self.dx)

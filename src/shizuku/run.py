@@ -332,17 +332,16 @@ class Simulation:
                 a = getattr(s, name)[mat]
                 bad = ~np.isfinite(a if a.ndim == 1 else a.sum(axis=1))
                 self._fail(f"non-finite {name} (NaN or Inf)", mat[np.flatnonzero(bad)])
-        x = s.x[liq]
-        idx = np.flatnonzero(liq)
         for i, w in enumerate(self.walls):
-            inside = w.inside(x, self.t)
+            inside = w.inside(s.x, self.t, rows=liq)   # (the liquid rows only, read in place)
             if inside.any():
-                self._fail(f"liquid particle crossed into wall[{i}]", idx[inside])
+                self._fail(f"liquid particle crossed into wall[{i}]", np.flatnonzero(inside))
         # last, as removing particles (on_exit = "remove") is the one change a check makes: a
         # failing check never follows it, so the step's backup needs only the arrays it changes
         if not any_outside(s.x, s.phase, self.lo, self.hi, self._periodic):
             return
-        out = self._outside(x)
+        idx = np.flatnonzero(liq)
+        out = self._outside(s.x[idx])
         if out.any() and self.cfg.domain.on_exit == "remove":
             self._remove(idx[out])
         elif out.any():

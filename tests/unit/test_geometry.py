@@ -168,3 +168,37 @@ def test_guard_combines_the_exits_of_overlapping_walls():
     assert geometry.push_out_of_walls(walls, x, 0.0) == 1
     assert not any(w.inside(x, 0.0).any() for w in walls)
     assert np.linalg.norm(x - x0) < 5e-5
+
+
+def _shell_reference(w, x, t):
+    """BoxContainer.inside written out with numpy masks (its form before it was compiled)."""
+    p = w.tilt.local(x)
+    th = w.layers * w.dx
+    within = np.all((p > w.lo - th) & (p < w.hi + th), axis=1)
+    faces = {f"{s}{a}": (p[:, k] < w.lo[k]) if s == "-" else (p[:, k] > w.hi[k])
+             for k, a in enumerate("xyz") for s in "-+"}
+    shell = np.any(np.column_stack(list(faces.values())), axis=1)
+    for f in w.open:
+        shell &= ~faces[f]
+    if w.gate and t >= w.gate_open_time:
+        g = faces[w.gate].copy()
+        for j in (j for j in range(3) if j != "xyz".index(w.gate[1])):
+            g &= (p[:, j] > w.lo[j]) & (p[:, j] < w.hi[j])
+        shell &= ~g
+    return within & shell
+
+
+def test_box_inside_equals_the_masks():
+    # points around the tank, on its lattice (so on faces and edges exactly) and at random
+    rng = np.random.default_rng(7)
+    lat = np.stack(np.meshgrid(*[np.arange(-0.004, 0.0101, 5e-4)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    x = np.concatenate([lat, rng.uniform(-0.005, 0.011, (20000, 3))])
+    for wall in ({"open": ["+z"]}, {"open": ["+z", "+x"]}, {"open": ["+z"], "gate": "+x", "gate_open_time": 0.1},
+                 {"open": ["-y", "+z"], "gate": "-x", "gate_open_time": 0.0}, {"open": ["+z"], "tilt_deg": 12.0}):
+        w = geometry.build_walls(_tank(**wall))[0]
+        for t in (0.0, 0.2):
+            ref = _shell_reference(w, x, t)
+            assert ref.any() and not ref.all()
+            assert np.array_equal(w.inside(x, t), ref), (wall, t)
+            rows = rng.random(x.shape[0]) < 0.5
+            assert np.array_equal(w.inside(x, t, rows=rows), ref & rows), (wall, t)
