@@ -197,7 +197,7 @@ def classify(x, phase, start, nbr, idx, h, box, lam, normal, surface):
         nx = normal[a, 0]
         ny = normal[a, 1]
         nz = normal[a, 2]
-        covered = False
+        hits = 0
         for k in range(start[a], start[a + 1]):
             b = nbr[k]
             dx, dy, dz = pair_vector(x, x, b, a, box)   # x_b - x_a
@@ -213,10 +213,10 @@ def classify(x, phase, start, nbr, idx, h, box, lam, normal, surface):
             # on the collided drop's 2785 particles that reach the test, 2 threads, the same surface)
             far = tx * tx + ty * ty + tz * tz < h * h
             close = abs(tn) + math.sqrt(px * px + py * py + pz * pz) < h
-            if r2 < r2max and ((r2 >= r2_inner and far) or (r2 < r2_inner and close)):
-                covered = True
-                break
-        surface[a] = 0 if covered else 1
+            # (counted over the whole row, not left at the first: 0.60 -> 0.25 ms on the collided
+            # drop's 2796 rows that reach the test, 2 threads, the same surface, 2026-12-17)
+            hits += 1 if (r2 < r2max and ((r2 >= r2_inner and far) or (r2 < r2_inner and close))) else 0
+        surface[a] = 0 if hits > 0 else 1
 
 
 FAR = 127
