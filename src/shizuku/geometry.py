@@ -221,6 +221,8 @@ class BoxContainer:
         """Points inside this container's solid shell (the region its wall particles fill), at time
         ``t`` (an open gate's region is free).  ``rows``: a mask; only those points are tested,
         the others are False (:func:`_in_box_shell`)."""
+        if rows is not None and rows.shape != (x.shape[0],):
+            raise ValueError(f"rows has shape {rows.shape}, the points {x.shape}: one flag per point expected")
         p = self.tilt.local(x)
         out = np.empty(p.shape[0], np.bool_)
         gate = FACES.index(self.gate) if self.gate and t >= self.gate_open_time else -1

@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 import shizuku
 from shizuku import geometry
@@ -202,3 +203,5 @@ def test_box_inside_equals_the_masks():
             assert np.array_equal(w.inside(x, t), ref), (wall, t)
             rows = rng.random(x.shape[0]) < 0.5
             assert np.array_equal(w.inside(x, t, rows=rows), ref & rows), (wall, t)
+    with pytest.raises(ValueError, match="one flag per point"):
+        w.inside(x, 0.0, rows=rows[:-1])

@@ -90,6 +90,29 @@ def ghost_temperature(x, T, phase, wall_fixed, start, nbr, h, sigma, box, out):
             out[a] = 2.0 * T[a] - num / den
 
 
+@njit(inline="always", fastmath=True, cache=True)
+def enthalpy_row(x, m, T, k, rho_n, cap, dif, conducts, start, nbr, a, h, sigma_v, box, harmonic):
+    """dh_a/dt of eq. (3) over a's list (:func:`enthalpy_rate`, whose per-particle arrays it reads);
+    ``harmonic``: the pair conductance :func:`conductance_harmonic`, else :func:`conductance_paper`
+    (a constant at each call, so that the compiled loop keeps one variant)."""
+    rho_a = rho_n[a]
+    ka = k[a]
+    ta = T[a]
+    acc = 0.0
+    for j in range(start[a], start[a + 1]):
+        b = nbr[j]
+        dx, dy, dz = pair_vector(x, x, a, b, box)
+        r2 = dx * dx + dy * dy + dz * dz   # (no test of it: the gradient is 0 beyond the support)
+        if harmonic:
+            kab = conductance_harmonic(ka, k[b])
+        else:
+            kab = conductance_paper(cap[a], dif[a], cap[b], dif[b])
+        # (every factor is finite for an adiabatic wall too: it drops out by its weight 0)
+        f = dw_over_r(np.sqrt(r2), h, sigma_v)
+        acc += conducts[b] * heat_pair(m[b], rho_a, rho_n[b], kab, r2, f, h) * (ta - T[b])
+    return acc
+
+
 @njit(parallel=True, fastmath=True, cache=True)
 def enthalpy_rate(x, m, rho, T, k, cp, phase, wall_fixed, start, nbr, idx, h, sigma_v, box, rho0, harmonic, out):
     """out_a = dh_a/dt [W/kg] for the liquid and solid particles ``idx`` (0 for walls).
@@ -111,25 +134,16 @@ def enthalpy_rate(x, m, rho, T, k, cp, phase, wall_fixed, start, nbr, idx, h, si
         conducts[a] = 0.0 if (phase[a] == WALL and wall_fixed[a] == 0) else 1.0
         if phase[a] == WALL:
             out[a] = 0.0
-    for i in prange(idx.shape[0]):
-        a = idx[i]
-        rho_a = rho_n[a]
-        ka = k[a]
-        ta = T[a]
-        acc = 0.0
-        for j in range(start[a], start[a + 1]):
-            b = nbr[j]
-            dx, dy, dz = pair_vector(x, x, a, b, box)
-            r2 = dx * dx + dy * dy + dz * dz   # (no test of it: the gradient is 0 beyond the support)
-            rho_b = rho_n[b]
-            if harmonic:
-                kab = conductance_harmonic(ka, k[b])
-            else:
-                kab = conductance_paper(cap[a], dif[a], cap[b], dif[b])
-            # (every factor is finite for an adiabatic wall too: it drops out by its weight 0)
-            f = dw_over_r(np.sqrt(r2), h, sigma_v)
-            acc += conducts[b] * heat_pair(m[b], rho_a, rho_b, kab, r2, f, h) * (ta - T[b])
-        out[a] = acc
+    # (two loops over the inlined row with ``harmonic`` a constant: tested per pair, the run-time
+    # flag kept LLVM from vectorising the loop, as in surface.renormalisation)
+    if harmonic:
+        for i in prange(idx.shape[0]):
+            out[idx[i]] = enthalpy_row(x, m, T, k, rho_n, cap, dif, conducts, start, nbr, idx[i], h, sigma_v, box,
+                                       True)
+    else:
+        for i in prange(idx.shape[0]):
+            out[idx[i]] = enthalpy_row(x, m, T, k, rho_n, cap, dif, conducts, start, nbr, idx[i], h, sigma_v, box,
+                                       False)
 
 
 @njit(parallel=True, fastmath=True, cache=True)

@@ -151,7 +151,9 @@ def renormalisation(x, m, rho, phase, start, nbr, idx, h, sigma_g, box, rho0, la
     With ``with_p`` the same loop also forms the pressure predictor's sum (fused: the pairs, their
     distance and gradient are shared), grad_p_a = sum_b m_b (c_a + c_b) grad_a W_ab with
     c = P / rho^2 per particle in ``coef`` (pressure_correction.predictor_coefficients,
-    pressure_gradient_pair); otherwise ``coef`` and ``grad_p`` are not read.
+    pressure_gradient_pair); otherwise ``coef`` and ``grad_p`` are not read.  (Fused, measured on
+    the collided drop, 2 threads, best of 7 x 30: 1.49-1.51 ms against 2.14-2.17 ms for this pass
+    and the predictor's own, 2026-12-17.)
 
     The two variants are two loops over :func:`renormalisation_row` with ``with_p`` a constant.
     A run-time ``with_p`` tested inside the pair loop kept LLVM from vectorising it: on the dam

@@ -15,6 +15,30 @@ from ..kernels import pair_vector, w
 from ..state import LIQUID, SOLID
 
 
+@njit(inline="always", fastmath=True, cache=True)
+def extrapolation_row(x, liquid_w, start, nbr, a, h, sigma, box, q, body, out, vector):
+    """One wall row of :func:`extrapolate_from_liquid`; ``vector``: q has 3 columns (else 1), a
+    constant at each call, so that the compiled loop carries only its own sums."""
+    a0 = 0.0   # scalar accumulators: no allocation in the hot loop
+    a1 = 0.0
+    a2 = 0.0
+    den = 0.0
+    for k in range(start[a], start[a + 1]):
+        b = nbr[k]
+        dx, dy, dz = pair_vector(x, x, a, b, box)
+        wab = w(np.sqrt(dx * dx + dy * dy + dz * dz), h, sigma) * liquid_w[b]
+        a0 += (q[b, 0] + body[0] * dx + body[1] * dy + body[2] * dz) * wab
+        if vector:
+            a1 += q[b, 1] * wab
+            a2 += q[b, 2] * wab
+        den += wab
+    inv = 1.0 / den if den > 0.0 else 0.0
+    out[a, 0] = a0 * inv
+    if vector:
+        out[a, 1] = a1 * inv
+        out[a, 2] = a2 * inv
+
+
 @njit(parallel=True, fastmath=True, cache=True)
 def extrapolate_from_liquid(x, liquid_w, start, nbr, widx, h, sigma, box, q, body, out):
     """out[w, :] = Shepard average of q[f, :] (1 or 3 columns) over liquid neighbours f of every non-liquid w in
@@ -23,28 +47,15 @@ def extrapolate_from_liquid(x, liquid_w, start, nbr, widx, h, sigma, box, q, bod
     left alone, so ``out`` may be ``q`` itself.  A wall with no liquid nearby gets 0.
     ``liquid_w``: 1.0 for liquid particles, 0.0 otherwise (:func:`liquid_weight`): the weight
     W_wf is multiplied by it instead of testing the neighbour's phase in the loop, and the
-    distance is not tested (W is 0 beyond the support, kernels.w)."""
-    ncol = q.shape[1]
-    for i in prange(widx.shape[0]):
-        a = widx[i]
-        a0 = 0.0   # scalar accumulators: no allocation in the hot loop
-        a1 = 0.0
-        a2 = 0.0
-        den = 0.0
-        for k in range(start[a], start[a + 1]):
-            b = nbr[k]
-            dx, dy, dz = pair_vector(x, x, a, b, box)
-            wab = w(np.sqrt(dx * dx + dy * dy + dz * dz), h, sigma) * liquid_w[b]
-            a0 += (q[b, 0] + body[0] * dx + body[1] * dy + body[2] * dz) * wab
-            if ncol > 1:
-                a1 += q[b, 1] * wab
-                a2 += q[b, 2] * wab
-            den += wab
-        inv = 1.0 / den if den > 0.0 else 0.0
-        out[a, 0] = a0 * inv
-        if ncol > 1:
-            out[a, 1] = a1 * inv
-            out[a, 2] = a2 * inv
+    distance is not tested (W is 0 beyond the support, kernels.w).  The one- and three-column
+    variants are two loops over :func:`extrapolation_row` (the column count tested per pair kept
+    LLVM from vectorising the loop, as in surface.renormalisation)."""
+    if q.shape[1] > 1:
+        for i in prange(widx.shape[0]):
+            extrapolation_row(x, liquid_w, start, nbr, widx[i], h, sigma, box, q, body, out, True)
+    else:
+        for i in prange(widx.shape[0]):
+            extrapolation_row(x, liquid_w, start, nbr, widx[i], h, sigma, box, q, body, out, False)
 
 
 @njit(parallel=True, cache=True)
