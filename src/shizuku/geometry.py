@@ -184,37 +184,27 @@ class BoxContainer:
         self.layers = layers
         self._closed = np.array([f not in self.open for f in FACES], np.bool_)
 
-    def _face_masks(self, p: np.ndarray) -> dict[str, np.ndarray]:
-        return {f"{s}{a}": (p[:, k] < self.lo[k]) if s == "-" else (p[:, k] > self.hi[k])
-                for k, a in enumerate("xyz") for s in "-+"}
-
-    def _gate_region(self, p: np.ndarray, faces: dict[str, np.ndarray]) -> np.ndarray:
-        """The gate is the face's wall only: points beyond the gate face but within the inside
-        range of the other two axes (floor, side walls and their edges stay)."""
-        g = faces[self.gate].copy()
-        for j in (j for j in range(3) if j != "xyz".index(self.gate[1])):
-            g &= (p[:, j] > self.lo[j]) & (p[:, j] < self.hi[j])
-        return g
-
-    def _shell(self, p: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """Points beyond some closed face of the inside box (open faces carry no wall)."""
-        faces = self._face_masks(p)
-        shell = np.any(np.column_stack(list(faces.values())), axis=1)
-        for f in self.open:
-            shell &= ~faces[f]
-        return shell, faces
+    def _shell_mask(self, p: np.ndarray, gate: int, rows: np.ndarray | None = None) -> np.ndarray:
+        """Local points ``p`` in the solid shell (:func:`_in_box_shell`), with the region of face
+        ``gate`` (an index into FACES) free, or none for -1."""
+        out = np.empty(p.shape[0], np.bool_)
+        _in_box_shell(p, _ALL_ROWS if rows is None else rows, self.lo, self.hi, self.layers * self.dx, self._closed,
+                      gate, out)
+        return out
 
     def particles(self) -> tuple[np.ndarray, np.ndarray]:
-        """Wall points and, per point, the time it is released (gate) or inf."""
+        """Wall points and, per point, the time it is released (gate) or inf.  The gate is the
+        face's wall only: the points beyond the gate face but within the inside range of the other
+        two axes (floor, side walls and their edges stay), i.e. those that leave the shell when the
+        gate opens."""
         t = self.layers * self.dx
         # lattice aligned with the inside box so that wall and liquid lattices continue each other
         n_in = np.floor((self.hi - self.lo) / self.dx + 1e-6).astype(int)
         p = lattice_box(self.lo - t, self.lo + n_in * self.dx + t, self.dx)
-        shell, faces = self._shell(p)
-        p = p[shell]
+        p = p[self._shell_mask(p, -1)]
         release = np.full(p.shape[0], np.inf)
         if self.gate:
-            release[self._gate_region(p, {k: v[shell] for k, v in faces.items()})] = self.gate_open_time
+            release[~self._shell_mask(p, FACES.index(self.gate))] = self.gate_open_time
         return self.tilt.world(p), release
 
     def inside(self, x: np.ndarray, t: float, rows: np.ndarray | None = None) -> np.ndarray:
@@ -223,13 +213,8 @@ class BoxContainer:
         the others are False (:func:`_in_box_shell`)."""
         if rows is not None and rows.shape != (x.shape[0],):
             raise ValueError(f"rows has shape {rows.shape}, the points {x.shape}: one flag per point expected")
-        p = self.tilt.local(x)
-        out = np.empty(p.shape[0], np.bool_)
         gate = FACES.index(self.gate) if self.gate and t >= self.gate_open_time else -1
-        _in_box_shell(p, _ALL_ROWS if rows is None else rows, self.lo, self.hi, self.layers * self.dx, self._closed,
-                      gate, out)
-        return out
-
+        return self._shell_mask(self.tilt.local(x), gate, rows)
 
     def exits(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Exit candidates (world, (K, m, 3)) and distances (K, m) of points ``x`` in the shell:
