@@ -82,8 +82,19 @@ print(json.dumps({"particles": int(liq.sum()), "steps": sim.step - s0, "wall": w
 SHIZUKU_DAM_SETUP = r'''
 dx, T = float(sys.argv[1]), float(sys.argv[2])
 cfg = shizuku.load_case("dam-break", overrides={"numerics.dx": dx, "fluid.viscosity": %(mu)r,
-                                               "body.0.hi": list(%(column)r), "wall.0.hi": list(%(box)r)})
+                                               "body.0.hi": list(%(column)r), "wall.0.hi": list(%(box)r),
+                                               **%(settings)r})
 '''
+# shizuku's settings in the comparison: its defaults (Delta t <= 1 ms, every step converged to a
+# max compression of 0.1 %), and "shizuku-matched": DFSPH's time-step cap (cflMaxTimeStepSize, 5 ms)
+# and a max-compression tolerance of 0.5 %, which left the end state's compression below DFSPH's
+# in max (0.50 % against 6.7-8.1 %) and mean (0.047 % against 0.13 %) when chosen (2026-12-17,
+# tolerances 0.2 / 0.5 / 1 / 3 %: mean 0.017 / 0.047 / 0.098 / 0.29 %): the issue's "at equal or
+# better density error".  Both rows' errors are in the table, beside DFSPH's.
+SHIZUKU_SETTINGS = {
+    "shizuku": {},
+    "shizuku-matched": {"time.dt_max": 5.0e-3, "solver.density_tolerance": 5.0e-3},
+}
 
 SHIZUKU_DAM = r'''
 %(front)s
@@ -329,13 +340,16 @@ def main() -> None:
     pysph = lambda threads: PYSPH % dict(fmt, openmp=threads > 1, front=FRONT)   # noqa: E731
     common = [str(args.dx), str(args.end_time)]      # every program's first two arguments
     codes = {
-        "shizuku": (SHIZUKU_RUN % dict(setup=SHIZUKU_DAM_SETUP % dict(fmt, mu=NU * RHO0),
-                                       helpers=SHIZUKU_DAM % dict(front=FRONT)), sys.executable, common, {}),
+        name: (SHIZUKU_RUN % dict(setup=SHIZUKU_DAM_SETUP % dict(fmt, mu=NU * RHO0, settings=settings),
+                                  helpers=SHIZUKU_DAM % dict(front=FRONT)), sys.executable, common, {})
+        for name, settings in SHIZUKU_SETTINGS.items()
+    }
+    codes.update({
         "pysph-wcsph": (pysph, py_peer, [*common, "wcsph"], {}),
         "pysph-sisph": (pysph, py_peer, [*common, "sisph"], {}),
         "splishsplash-dfsph": (SPLISH_RUN % dict(helpers=SPLISH_DAM % dict(front=FRONT)), py_peer,
                                [*common, str(scene)], preload),
-    }
+    })
     if args.only:
         codes = {k: v for k, v in codes.items() if k in args.only}
     results = interleave(codes, args.threads, args.repeats, tmp)
@@ -380,17 +394,20 @@ def write_results(summary: dict) -> None:
     replace_section(HERE / "RESULTS.md", "## 3D dam break against PySPH and SPlisHSPlasH", body)
 
 
-def render_table(summary: dict, best: dict, title: str, columns: list[str], ratio_key: str, row) -> str:
+def render_table(summary: dict, best: dict, title: str, columns: list[str], ratio_key: str, row,
+                 refs: tuple[str, ...] = ("shizuku",)) -> str:
     """A Markdown table of the best runs, by thread count then code: ``title`` above it, the columns
-    code, threads, then ``columns``; ``row(r, ratio)`` gives a run's cells after those two, ratio
-    being shizuku's ``ratio_key`` divided by the run's (at the same thread count).  Failed runs
-    are listed below the table."""
+    code, threads, then ``columns``; ``row(r, ratios)`` gives a run's cells after those two,
+    ``ratios`` holding, for each code of ``refs``, its ``ratio_key`` divided by the run's (at the
+    same thread count; "-" where that code has no run).  Failed runs are listed below the table."""
     lines = [title, "", "| " + " | ".join(["code", "threads", *columns]) + " |",
              "|" + "---|" * (len(columns) + 2)]
     for (code, th), r in sorted(best.items(), key=lambda kv: (kv[0][1], kv[0][0])):
-        ref = best.get(("shizuku", th))
-        ratio = f"{ref[ratio_key] / r[ratio_key]:.2f}" if ref else "-"
-        lines.append(f"| {code} | {th} | " + " | ".join(row(r, ratio)) + " |")
+        ratios = []
+        for name in refs:
+            ref = best.get((name, th))
+            ratios.append(f"{ref[ratio_key] / r[ratio_key]:.2f}" if ref else "-")
+        lines.append(f"| {code} | {th} | " + " | ".join(row(r, ratios)) + " |")
     for r in summary["runs"]:
         if "error" in r:
             lines.append(f"\n{r['code']} (threads {r['threads']}) failed: `{r['error'][-300:].strip()}`")
@@ -398,17 +415,17 @@ def render_table(summary: dict, best: dict, title: str, columns: list[str], rati
 
 
 def table(summary: dict) -> str:
-    """Markdown table: best of the repeats per code and thread count, with ratios to shizuku."""
+    """Markdown table: best of the repeats per code and thread count, with ratios to both shizuku rows."""
     return render_table(
         summary, best_runs(summary["runs"]),
         f"Machine: {summary['machine']}. Dam break, dx = {summary['dx']} m, end time {summary['end_time']} s; "
         "best of the repeats; wall = time stepping only.",
         ["particles", "steps", "wall [s]", "particle-steps/s", "wall s per simulated s", "shizuku's wall/sim-s ÷ this",
-         "compression max / mean", "front [m]", "escaped"], "wall_per_simulated_s",
-        lambda r, ratio: [f"{r['particles']}", f"{r['steps']}", f"{r['wall']:.2f}", f"{r['particle_steps_per_s']:.3g}",
-                          f"{r['wall_per_simulated_s']:.3g}", ratio,
-                          f"{100 * r['density_error_max']:.2f} % / {100 * r['density_error_mean']:.3f} %",
-                          f"{r['front']:.4f}", f"{r.get('escaped', 0)}"])
+         "shizuku-matched's ÷ this", "compression max / mean", "front [m]", "escaped"], "wall_per_simulated_s",
+        lambda r, ratios: [f"{r['particles']}", f"{r['steps']}", f"{r['wall']:.2f}", f"{r['particle_steps_per_s']:.3g}",
+                           f"{r['wall_per_simulated_s']:.3g}", *ratios,
+                           f"{100 * r['density_error_max']:.2f} % / {100 * r['density_error_mean']:.3f} %",
+                           f"{r['front']:.4f}", f"{r.get('escaped', 0)}"], refs=tuple(SHIZUKU_SETTINGS))
 
 
 if __name__ == "__main__":

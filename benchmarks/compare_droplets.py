@@ -268,10 +268,10 @@ def table(summary: dict) -> str:
         ["particles (drops)", "steps", "wall [s]", "particle-steps/s", "drop particle-steps/s",
          "shizuku's ÷ this (drop p-steps/s)", "wall s per simulated s", "length x / width [mm]"],
         "drop_particle_steps_per_s",
-        lambda r, ratio: [f"{r['particles']} ({r['drop_particles']})", f"{r['steps']}", f"{r['wall']:.2f}",
-                          f"{r['particle_steps_per_s']:.3g}", f"{r['drop_particle_steps_per_s']:.3g}", ratio,
-                          f"{r['wall_per_simulated_s']:.3g}",
-                          f"{1e3 * r['length_x']:.3f} / {1e3 * r['width_yz']:.3f}"])
+        lambda r, ratios: [f"{r['particles']} ({r['drop_particles']})", f"{r['steps']}", f"{r['wall']:.2f}",
+                           f"{r['particle_steps_per_s']:.3g}", f"{r['drop_particle_steps_per_s']:.3g}", *ratios,
+                           f"{r['wall_per_simulated_s']:.3g}",
+                           f"{1e3 * r['length_x']:.3f} / {1e3 * r['width_yz']:.3f}"])
 
 
 def write_results(summary: dict) -> None:

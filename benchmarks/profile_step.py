@@ -88,7 +88,8 @@ def main() -> None:
     ap.add_argument("--from-time", type=float, default=0.0, help="simulated time to run to before timing [s]")
     ap.add_argument("--resume", default=None, help="a run folder: start from (a copy of) its checkpoint instead")
     ap.add_argument("--steps", type=int, default=30)
-    ap.add_argument("--set", nargs="*", default=[], help="config overrides key=value")
+    ap.add_argument("--set", nargs="+", action="extend", default=[],
+                    help="config overrides key=value (several after one --set, or --set repeated)")
     args = ap.parse_args()
 
     from _start import start_simulation
