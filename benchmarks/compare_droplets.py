@@ -25,8 +25,10 @@ other at 0.01 m/s, gap 1 mm, no gravity, rho = 1000 kg/m^3, mu = 1e-4 Pa s, gamm
 
 Runs are interleaved (A B C D A B C D ...).  Each reports particles, steps, wall seconds of the
 time stepping (set-up and compilation excluded: the first step is not timed), particle-steps/s,
-wall seconds per simulated second, and the merged drop's shape at the end (length along the
-collision axis and the width across it, m) so that the physics can be compared too.  Results:
+wall seconds per simulated second, the merged drop's shape at the end (length along the
+collision axis and the width across it, m) and its compression then (max and mean over the drop
+particles of max(rho/rho0 - 1, 0), as in compare.py; not measured in PySPH, whose weakly
+compressible drops sit in a second fluid), so that the physics can be compared too.  Results:
 ``benchmarks/results/compare_droplets.json`` and a table in ``benchmarks/RESULTS.md`` (its own
 section; the rest of the file is kept).
 """
@@ -83,7 +85,9 @@ SHIZUKU_DROPS = r'''
 %(shape)s
 
 def measure(s, liq, cfg):
-    return {"drop_particles": int(liq.sum()), **shape(s.x[liq], cfg.numerics.dx)}
+    err = np.maximum(s.rho[liq] / cfg.fluid.density - 1.0, 0.0)   # compression (as in compare.py)
+    return {"drop_particles": int(liq.sum()), **shape(s.x[liq], cfg.numerics.dx),
+            "density_error_max": float(err.max()), "density_error_mean": float(err.mean())}
 '''
 """The shizuku driver's figures (compare.SHIZUKU_RUN) for the drops."""
 
@@ -91,7 +95,10 @@ SPLISH_DROPS = r'''
 %(shape)s
 
 def measure(fm, n, pos):
-    return {"drop_particles": int(n), **shape(pos, dx)}
+    rho = np.array([fm.getDensity(i) for i in range(n)])
+    err = np.maximum(rho / fm.getDensity0() - 1.0, 0.0)   # compression (as in compare.py)
+    return {"drop_particles": int(n), **shape(pos, dx),
+            "density_error_max": float(err.max()), "density_error_mean": float(err.mean())}
 '''
 """The SPlisHSPlasH driver's figures (compare.SPLISH_RUN) for the drops."""
 
@@ -266,12 +273,15 @@ def table(summary: dict) -> str:
         f"simulated to {summary['end_time']} s (PySPH: its first timed steps); best of the repeats; "
         "wall = time stepping only.",
         ["particles (drops)", "steps", "wall [s]", "particle-steps/s", "drop particle-steps/s",
-         "shizuku's ÷ this (drop p-steps/s)", "wall s per simulated s", "length x / width [mm]"],
+         "shizuku's ÷ this (drop p-steps/s)", "wall s per simulated s", "length x / width [mm]",
+         "compression max / mean"],
         "drop_particle_steps_per_s",
         lambda r, ratios: [f"{r['particles']} ({r['drop_particles']})", f"{r['steps']}", f"{r['wall']:.2f}",
                            f"{r['particle_steps_per_s']:.3g}", f"{r['drop_particle_steps_per_s']:.3g}", *ratios,
                            f"{r['wall_per_simulated_s']:.3g}",
-                           f"{1e3 * r['length_x']:.3f} / {1e3 * r['width_yz']:.3f}"])
+                           f"{1e3 * r['length_x']:.3f} / {1e3 * r['width_yz']:.3f}",
+                           (f"{100 * r['density_error_max']:.3f} % / {100 * r['density_error_mean']:.4f} %"
+                            if "density_error_max" in r else "-")])
 
 
 def write_results(summary: dict) -> None:
