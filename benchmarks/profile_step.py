@@ -38,7 +38,7 @@ PHASES = [
     ("    smoothing on the surface", "shizuku.physics.surface_tension", "smooth_on_surface",
      "  curvature fits and smoothing"),
     ("  CSF force", "shizuku.physics.surface_tension", "csf_acceleration", "surface tension"),
-    ("  cluster roots", "shizuku.physics.surface_tension", "list_component_roots", "surface tension"),
+    ("  cluster roots", "shizuku.neighbors", "ClusterRoots.roots", "surface tension"),
     ("  net-force removal", "shizuku.physics.surface_tension", "remove_net_force", "surface tension"),
     ("inertial move", "shizuku.physics.body_forces", "inertial_move", None),
     ("wall ghost velocity", "shizuku.physics.viscosity", "wall_ghost_velocity", None),

@@ -553,12 +553,13 @@ def _component_roots(x, radius):
 
 
 @njit(cache=True)
-def _join_rows(x, start, nbr, sel, r2, box, parent, idx, lo, hi, bmax, cross):
+def _join_rows(x, start, nbr, sel, r2, box, parent, idx, lo, hi, bmax, cross, edges, ne):
     """Union-find over the rows idx[lo:hi]: a is joined to each neighbour b > a with ``sel``
     closer than sqrt(r2), the distance being tested only where b's parent is not a's root already
     (in one drop, most pairs).  Neighbours past ``bmax`` are left out and their rows flagged in
     ``cross`` (1), so that the rows of disjoint index ranges can be joined at once
-    (:func:`list_component_roots`)."""
+    (:func:`list_component_roots`).  Each pair that joined two clusters is written to
+    ``edges[ne]`` (ne advancing; returned): they form a spanning forest of the clusters."""
     for i in range(lo, hi):
         a = idx[i]
         ra = _find(parent, a)
@@ -574,21 +575,30 @@ def _join_rows(x, start, nbr, sel, r2, box, parent, idx, lo, hi, bmax, cross):
                 continue
             dx, dy, dz = pair_vector(x, x, a, b, box)
             if dx * dx + dy * dy + dz * dz < r2:
-                ra = _link(parent, ra, _find(parent, b))
+                rb = _find(parent, b)
+                if rb != ra:
+                    edges[ne, 0] = a
+                    edges[ne, 1] = b
+                    ne += 1
+                ra = _link(parent, ra, rb)
         cross[i] = c
+    return ne
 
 
 @njit(parallel=True, cache=True)
-def _join_chunks(x, start, nbr, sel, r2, box, parent, idx, chunks, cross):
+def _join_chunks(x, start, nbr, sel, r2, box, parent, idx, chunks, cross, edges, counts):
     """:func:`_join_rows` over ``chunks`` consecutive ranges of idx at once: a chunk's rows are
     joined only to neighbours within its own index range (b > a, and links keep the lower root),
-    so no two chunks touch the same parent entries."""
+    so no two chunks touch the same parent entries.  A chunk's edges join clusters of its own
+    particles, so there are fewer than its rows: it writes them from ``edges[lo]`` on, their
+    number into ``counts[c]``."""
     m = idx.shape[0]
     for c in prange(chunks):
         lo = c * m // chunks
         hi = (c + 1) * m // chunks
+        counts[c] = 0
         if hi > lo:
-            _join_rows(x, start, nbr, sel, r2, box, parent, idx, lo, hi, idx[hi - 1], cross)
+            counts[c] = _join_rows(x, start, nbr, sel, r2, box, parent, idx, lo, hi, idx[hi - 1], cross, edges, lo) - lo
 
 
 def list_component_roots(x, start, nbr, sel, radius, box, chunks=None):
@@ -600,6 +610,12 @@ def list_component_roots(x, start, nbr, sel, radius, box, chunks=None):
     rows of ``sel`` are walked: in the film they are 16,000 of 600,000.  On the collision's 8448
     particles (2 threads, best of 10): 3.86 ms with a parallel pass marking the close entries
     before a serial union-find; so, the distance tested only for pairs not joined already."""
+    return list_component_forest(x, start, nbr, sel, radius, box, chunks)[0]
+
+
+def list_component_forest(x, start, nbr, sel, radius, box, chunks=None):
+    """(roots, edges): :func:`list_component_roots`, and a spanning forest of the clusters, (k, 2)
+    pairs of particle indices closer than ``radius`` (one cluster of m particles: m - 1 of them)."""
     return _component_roots_of_lists(x, start, nbr, sel, float(radius), box,
                                      numba.get_num_threads() if chunks is None else int(chunks))
 
@@ -608,16 +624,149 @@ def list_component_roots(x, start, nbr, sel, radius, box, chunks=None):
 def _component_roots_of_lists(x, start, nbr, sel, radius, box, chunks):
     n = x.shape[0]
     idx = np.flatnonzero(sel)
+    m = idx.shape[0]
     parent = np.arange(n)
     r2 = radius * radius
-    cross = np.zeros(idx.shape[0], np.uint8)
-    _join_chunks(x, start, nbr, sel, r2, box, parent, idx, max(1, min(chunks, idx.shape[0])), cross)
-    for i in range(idx.shape[0]):
+    cross = np.zeros(m, np.uint8)
+    chunks = max(1, min(chunks, m))
+    edges = np.empty((m, 2), np.int64)      # the chunks' edges, each from its own first row's slot
+    counts = np.zeros(chunks, np.int64)
+    later = np.empty((m, 2), np.int64)      # those of the rows across ranges
+    _join_chunks(x, start, nbr, sel, r2, box, parent, idx, chunks, cross, edges, counts)
+    nl = 0
+    for i in range(m):
         if cross[i]:   # (all its pairs now: nothing lies past n; its flag is cleared)
-            _join_rows(x, start, nbr, sel, r2, box, parent, idx, i, i + 1, n, cross)
-    for i in range(idx.shape[0]):   # the others are their own roots
+            nl = _join_rows(x, start, nbr, sel, r2, box, parent, idx, i, i + 1, n, cross, later, nl)
+    for i in range(m):   # the others are their own roots
         parent[idx[i]] = _find(parent, idx[i])
-    return parent
+    forest = np.empty((counts.sum() + nl, 2), np.int64)
+    k = 0
+    for c in range(chunks):
+        lo = c * m // chunks
+        for j in range(counts[c]):
+            forest[k, 0] = edges[lo + j, 0]
+            forest[k, 1] = edges[lo + j, 1]
+            k += 1
+    for j in range(nl):
+        forest[k, 0] = later[j, 0]
+        forest[k, 1] = later[j, 1]
+        k += 1
+    return parent, forest
+
+
+HOLDS, BROKEN, STALE = 0, 1, 2   # _tree_status
+
+
+@njit(cache=True)
+def _tree_status(x, ids, sel, tree, tree_ids, r2, box):
+    """STALE where an edge of ``tree`` (index pairs) no longer holds the particles ``tree_ids`` (the
+    state was reordered since), else BROKEN where an edge no longer joins two ``sel`` particles
+    closer than sqrt(r2) (the comparison :func:`_join_rows` makes), else HOLDS.  (No fastmath: a
+    NaN distance breaks the edge.)"""
+    n = x.shape[0]
+    for k in range(tree.shape[0]):
+        a = tree[k, 0]
+        b = tree[k, 1]
+        if a >= n or b >= n or ids[a] != tree_ids[k, 0] or ids[b] != tree_ids[k, 1]:
+            return STALE
+    periodic = box[0] > 0.0 or box[1] > 0.0 or box[2] > 0.0
+    for k in range(tree.shape[0]):
+        a = tree[k, 0]
+        b = tree[k, 1]
+        if not sel[a] or not sel[b]:
+            return BROKEN
+        if periodic:
+            dx, dy, dz = pair_vector(x, x, a, b, box)
+        else:   # (the same differences; with pair_vector in the loop: 0.13 against 0.05 ms for 8447 edges)
+            dx = x[a, 0] - x[b, 0]
+            dy = x[a, 1] - x[b, 1]
+            dz = x[a, 2] - x[b, 2]
+        if not dx * dx + dy * dy + dz * dz < r2:
+            return BROKEN
+    return HOLDS
+
+
+@njit(cache=True)
+def _remap_tree(ids, sel, tree, tree_ids, slot):
+    """Point the edges ``tree_ids`` (pairs of particle ids) at the particles' present indices, in
+    ``tree`` (lower index first, the edges in order of it, so that a check reads the state in
+    order); ``slot``: work array over the ids.  False where an id is not among the ``sel``
+    particles (the tree is then of no use)."""
+    n = ids.shape[0]
+    for a in range(n):
+        if sel[a]:
+            slot[ids[a]] = a
+    k = tree_ids.shape[0]
+    lo = np.empty(k, np.int64)
+    hi = np.empty(k, np.int64)
+    for e in range(k):
+        a = slot[tree_ids[e, 0]]
+        b = slot[tree_ids[e, 1]]
+        if a < 0 or b < 0 or a >= n or b >= n or ids[a] != tree_ids[e, 0] or ids[b] != tree_ids[e, 1]:
+            return False
+        lo[e] = min(a, b)
+        hi[e] = max(a, b)
+    first = np.zeros(n + 1, np.int64)   # counting sort by the lower index
+    for e in range(k):
+        first[lo[e] + 1] += 1
+    for a in range(n):
+        first[a + 1] += first[a]
+    for e in range(k):
+        j = first[lo[e]]
+        first[lo[e]] += 1
+        tree[j, 0] = lo[e]
+        tree[j, 1] = hi[e]
+        tree_ids[j, 0] = ids[lo[e]]
+        tree_ids[j, 1] = ids[hi[e]]
+    return True
+
+
+class ClusterRoots:
+    """:func:`list_component_roots` from step to step, for liquid that is one body most of the time
+    (a merged drop).  When the last full search found the ``sel`` particles to be a single cluster,
+    its spanning tree (m - 1 pairs, by index and by particle id) is checked instead: if the ``sel``
+    particles are the same m and every tree pair is still closer than ``radius``, they are still
+    one cluster, whose root is the lowest index among them: the same roots as a full search,
+    which runs otherwise.  After a rebuild's reordering the tree's indices are found again from
+    the ids.  The tree kept is that of the pairs closer than SHORT x ``radius`` where they alone
+    join the cluster: the union-find's own tree links each particle to the first neighbour found
+    in list order, often near ``radius``, and some such pair crosses it within a step or two.
+    On the collided drop (8448 particles, 2 threads): the full search takes 0.72 ms a step."""
+
+    SHORT = 0.6   # 1.2 h for the support's 2h: the lattice's nearest and face-diagonal neighbours
+
+    def __init__(self):
+        self.tree = None      # (m - 1, 2) indices of the last single cluster's spanning tree
+        self.tree_ids = None  # the same pairs as particle ids
+        self.count = -1       # its m
+        self.slot = np.zeros(0, np.int64)
+        self.full_searches = 0
+
+    def _holds(self, x, sel, radius, box, ids) -> bool:
+        status = _tree_status(x, ids, sel, self.tree, self.tree_ids, float(radius) ** 2, box)
+        if status == STALE:
+            if self.slot.shape[0] <= ids.max():
+                self.slot = np.full(int(ids.max()) + 1, -1, np.int64)
+            if not _remap_tree(ids, sel, self.tree, self.tree_ids, self.slot):
+                return False
+            status = _tree_status(x, ids, sel, self.tree, self.tree_ids, float(radius) ** 2, box)
+        return status == HOLDS
+
+    def roots(self, x, start, nbr, sel, radius, box, ids):
+        m = int(np.count_nonzero(sel))
+        if self.tree is not None and m == self.count and m > 0 and self._holds(x, sel, radius, box, ids):
+            root = np.arange(x.shape[0])
+            root[sel] = int(np.argmax(sel))
+            return root
+        self.full_searches += 1
+        root, forest = list_component_forest(x, start, nbr, sel, radius, box)
+        self.tree = None
+        if m > 0 and forest.shape[0] == m - 1:   # one cluster
+            short = list_component_forest(x, start, nbr, sel, self.SHORT * radius, box)[1]
+            self.tree = np.ascontiguousarray(short if short.shape[0] == m - 1 else forest)
+            self.tree_ids = ids[self.tree]
+        self.count = m
+        return root
 
 
 def connected_components(x: np.ndarray, radius: float) -> np.ndarray:

@@ -73,6 +73,75 @@ def test_list_components_equal_grid_components():
     assert len(set(zip(r_sel[sel].tolist(), lab_sel.tolist()))) == len(set(lab_sel.tolist())) == len(set(r_sel[sel].tolist()))
 
 
+def _lists(x, radius):
+    order, grid, start = neighbors.sort_order(x, radius, x.min(0), x.max(0), (False,) * 3)
+    xs = np.ascontiguousarray(x[order])
+    return order, xs, neighbors.build_lists(xs, np.ones(len(xs), bool), grid, start, radius, (False,) * 3, np.zeros(3))
+
+
+def test_component_forest_spans_each_cluster():
+    """The forest of the union-find: m - (number of clusters) pairs, each closer than the radius
+    and inside one cluster, joining every cluster's particles."""
+    rng = np.random.default_rng(7)
+    x = np.concatenate([c + rng.normal(0, 0.03, (40, 3)) for c in rng.uniform(0, 1, (8, 3))])
+    _, xs, nl = _lists(x, 0.08)
+    sel = rng.uniform(size=len(xs)) < 0.8
+    for chunks in (1, 2, 5):
+        roots, forest = neighbors.list_component_forest(xs, nl.start, nl.nbr, sel, 0.05, np.zeros(3), chunks)
+        assert np.array_equal(roots, neighbors.list_component_roots(xs, nl.start, nl.nbr, sel, 0.05, np.zeros(3)))
+        assert forest.shape[0] == sel.sum() - len(set(roots[sel].tolist()))
+        assert np.all(sel[forest]) and np.all(roots[forest[:, 0]] == roots[forest[:, 1]])
+        assert np.all(np.sum((xs[forest[:, 0]] - xs[forest[:, 1]]) ** 2, axis=1) < 0.05 ** 2)
+        # the forest alone joins each cluster: its own union-find gives the same roots
+        parent = np.arange(len(xs))
+        for a, b in forest:
+            ra, rb = neighbors._find(parent, a), neighbors._find(parent, b)
+            parent[max(ra, rb)] = min(ra, rb)
+        assert np.array_equal(neighbors._flatten(parent), roots)
+
+
+def test_cluster_roots_equal_a_full_search_step_by_step():
+    """ClusterRoots (the spanning tree of the last single cluster checked, particles tracked by
+    id across reorderings) gives the full search's roots on every state of a sequence that
+    moves, reorders, splits, merges and changes the selected set."""
+    rng = np.random.default_rng(11)
+    g = np.arange(7) * 0.02                  # one blob, a jittered lattice of spacing 0.02: one
+    x = np.stack(np.meshgrid(g, g, g[:6], indexing="ij"), -1).reshape(-1, 3)   # cluster at radius 0.05
+    n = x.shape[0]
+    x = x + rng.normal(0, 0.002, x.shape)
+    ids = np.arange(n) + 1000
+    sel = np.ones(n, np.bool_)
+    cr = neighbors.ClusterRoots()
+    searches = []
+    for step in range(40):
+        x = x + rng.normal(0, 0.0005, x.shape)
+        at = {int(i): k for k, i in enumerate(ids)}
+        if step == 10:                       # a particle leaves the blob: two clusters
+            x[at[1005]] += 1.0
+        if step == 20:                       # and comes back
+            x[at[1005]] = x[at[1006]] + 0.01
+        if step == 25:                       # one fewer selected (and it moves away)
+            sel = sel.copy(); sel[at[1007]] = False; x[at[1007]] += 1.0
+        if step == 28:                       # the same count selected, another set: two clusters
+            sel = sel.copy(); sel[at[1007]] = True; sel[at[1100]] = False
+        if step == 31:                       # all selected, one cluster again
+            sel = np.ones(n, np.bool_); x[at[1007]] = x[at[1008]] + 0.01
+        if step % 3 == 0:                    # a rebuild reorders the particles
+            p = rng.permutation(n)
+            x, ids, sel = x[p], ids[p], sel[p]
+        order, xs, nl = _lists(x, 0.06)
+        x, ids, sel = xs, ids[order], sel[order]
+        got = cr.roots(x, nl.start, nl.nbr, sel, 0.05, np.zeros(3), ids)
+        ref = neighbors.list_component_roots(x, nl.start, nl.nbr, sel, 0.05, np.zeros(3))
+        assert np.array_equal(got, ref), step
+        searches.append(cr.full_searches)
+    # the check took the place of the search on most steps; the split, the return and each change
+    # of the selected set made it search again
+    assert searches[-1] < 20
+    assert all(searches[k] > searches[k - 1] for k in (10, 20, 25, 28, 31))
+    assert searches[9] == searches[0] and searches[24] == searches[20]
+
+
 def test_counting_sort_orders_by_cell():
     cell = np.array([3, 1, 2, 1, 0, 3], dtype=np.int64)
     order, start = neighbors.counting_sort(cell, 4)

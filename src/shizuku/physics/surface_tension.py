@@ -39,7 +39,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..kernels import lattice_moments, pair_vector, sigma3d, w
-from ..neighbors import build_lists, list_component_roots, sort_order
+from ..neighbors import ClusterRoots, build_lists, sort_order
 from ..state import LIQUID
 from . import curvature, wetting
 
@@ -229,6 +229,7 @@ class SurfaceTension:
         self.normal_fit = None     # (N, 3) normal of the fitted quadric on surface particles (wetting only)
         self.fit_ok = None         # (N,) the fit was well posed (wetting only)
         self._fit_cap = 0          # longest fit-neighbour list of the last step (buffer hint)
+        self._clusters = ClusterRoots()   # the liquid bodies, for the net-force removal
 
     def curvatures(self, s, ws, par):
         """Fit and smooth the curvature of the current surface (ws.surface, ws.normal)."""
@@ -278,7 +279,7 @@ class SurfaceTension:
         csf_acceleration(s.x, s.rho, near.start, near.nbr, shell, par.h, par.sigma, par.box, self.gamma, self.s0,
                          self.kappa, is_surf, self.kappa_bump, ws.grad_c, self.kappa_band, ws.vec)
         if not any(self.periodic):   # (a body closed through a periodic face is left alone)
-            root = list_component_roots(s.x, near.start, near.nbr, s.phase == LIQUID, 2.0 * par.h, par.box)
+            root = self._clusters.roots(s.x, near.start, near.nbr, s.phase == LIQUID, 2.0 * par.h, par.box, s.id)
             remove_net_force(ws.vec, s.m, s.phase, nl.start, nl.nbr, root, ws.liquid, ws.near_walls.shape[0] > 0)
         if self.wetting is not None:
             self.wetting.add(s, near, par, is_surf, self.normal_fit, self.fit_ok, self.gamma, ws.vec)
