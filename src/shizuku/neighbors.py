@@ -731,7 +731,11 @@ class ClusterRoots:
     the ids.  The tree kept is that of the pairs closer than SHORT x ``radius`` where they alone
     join the cluster: the union-find's own tree links each particle to the first neighbour found
     in list order, often near ``radius``, and some such pair crosses it within a step or two.
-    On the collided drop (8448 particles, 2 threads): the full search takes 0.72 ms a step."""
+    On the collided drop (8448 particles, 2 threads, 200 steps from t = 2 s, a slow hour of the
+    machine): 1.02-1.05 ms a step with the search, 0.32-0.38 ms with the check (the remaps after
+    the rebuilds included), the same roots.  (Where the lists miss a pair within ``radius``, which
+    the skin test is there to prevent, a tree pair is still counted: the roots are then those
+    of the positions, not of the lists.)"""
 
     SHORT = 0.6   # 1.2 h for the support's 2h: the lattice's nearest and face-diagonal neighbours
 
