@@ -10,8 +10,10 @@ every code alike.  Each run reports particles, steps, wall seconds of the time s
 compilation and boundary-map generation excluded), particle-steps/s, wall seconds per simulated
 second, the density error at the end (max and mean over the fluid of the compression
 max(rho/rho0 - 1, 0); a free surface's kernel deficit is not counted) and the
-front position (largest x of the fluid, m).  Results: ``benchmarks/results/compare.json`` and
-the table in ``benchmarks/RESULTS.md``.
+front position (largest x of the fluid, m).  shizuku runs twice: with the case's defaults
+(``shizuku``) and at DFSPH's time-step cap with a looser tolerance whose density error is still
+below the peers' (``shizuku-matched``, SHIZUKU_SETTINGS below); the table gives each code's ratio
+to both.  Results: ``benchmarks/results/compare.json`` and the table in ``benchmarks/RESULTS.md``.
 """
 
 from __future__ import annotations
