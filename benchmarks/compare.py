@@ -100,11 +100,10 @@ SHIZUKU_SETTINGS = {
 
 SHIZUKU_DAM = r'''
 %(front)s
+%(compression)s
 
 def measure(s, liq, cfg):
-    err = np.maximum(s.rho[liq] / 1000.0 - 1.0, 0.0)   # compression (free-surface deficit is no error)
-    return {"density_error_max": float(np.max(np.abs(err))), "density_error_mean": float(np.mean(np.abs(err))),
-            **front(s.x[liq])}
+    return {**compression(s.rho[liq], 1000.0), **front(s.x[liq])}
 '''
 
 PYSPH = r'''
@@ -168,10 +167,9 @@ app = DamBreak(fname="db")
 app.run(["--scheme", scheme, "--disable-output", "--openmp"] if %(openmp)r else ["--scheme", scheme, "--disable-output"])
 wall = time.perf_counter() - app._t0
 f = app.particles[0]
-err = np.maximum(f.rho / rho0 - 1.0, 0.0)   # compression (free-surface deficit is no error)
-%(front)sprint(json.dumps({"particles": int(f.get_number_of_particles()), "steps": int(app.solver.count - app._c0),
-                  "wall": wall, "sim_time": float(app.solver.t - app._s0),
-                  "density_error_max": float(np.max(np.abs(err))), "density_error_mean": float(np.mean(np.abs(err))),
+%(front)s%(compression)s
+print(json.dumps({"particles": int(f.get_number_of_particles()), "steps": int(app.solver.count - app._c0),
+                  "wall": wall, "sim_time": float(app.solver.t - app._s0), **compression(f.rho, rho0),
                   **front(np.column_stack([f.x, f.y, f.z]))}))
 '''
 
@@ -208,14 +206,21 @@ base.run()
 
 SPLISH_DAM = r'''
 %(front)s
+%(compression)s
 
 def measure(fm, n, pos):
-    rho = np.array([fm.getDensity(i) for i in range(n)])
-    err = np.maximum(rho / fm.getDensity0() - 1.0, 0.0)   # compression
-    return {"density_error_max": float(np.max(np.abs(err))), "density_error_mean": float(np.mean(np.abs(err))),
-            **front(pos)}
+    return {**compression(np.array([fm.getDensity(i) for i in range(n)]), fm.getDensity0()), **front(pos)}
 '''
 
+
+COMPRESSION = r'''
+def compression(rho, rho0):
+    """The density error: max and mean over the fluid of the compression max(rho / rho0 - 1, 0)
+    (a free surface's kernel deficit is no error)."""
+    err = np.maximum(rho / rho0 - 1.0, 0.0)
+    return {"density_error_max": float(err.max()), "density_error_mean": float(err.mean())}
+'''
+"""Every driver's density error (compare.py and compare_droplets.py), defined in its program."""
 
 FRONT = f'''
 def front(x):
@@ -339,17 +344,17 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="shizuku-compare-"))
     scene = splish_scene(args.dx, args.end_time, tmp)
     fmt = dict(box=BOX, column=COLUMN, rho0=RHO0, nu=NU, g=G)
-    pysph = lambda threads: PYSPH % dict(fmt, openmp=threads > 1, front=FRONT)   # noqa: E731
+    pysph = lambda threads: PYSPH % dict(fmt, openmp=threads > 1, front=FRONT, compression=COMPRESSION)   # noqa: E731
     common = [str(args.dx), str(args.end_time)]      # every program's first two arguments
     codes = {
         name: (SHIZUKU_RUN % dict(setup=SHIZUKU_DAM_SETUP % dict(fmt, mu=NU * RHO0, settings=settings),
-                                  helpers=SHIZUKU_DAM % dict(front=FRONT)), sys.executable, common, {})
+                                  helpers=SHIZUKU_DAM % dict(front=FRONT, compression=COMPRESSION)), sys.executable, common, {})
         for name, settings in SHIZUKU_SETTINGS.items()
     }
     codes.update({
         "pysph-wcsph": (pysph, py_peer, [*common, "wcsph"], {}),
         "pysph-sisph": (pysph, py_peer, [*common, "sisph"], {}),
-        "splishsplash-dfsph": (SPLISH_RUN % dict(helpers=SPLISH_DAM % dict(front=FRONT)), py_peer,
+        "splishsplash-dfsph": (SPLISH_RUN % dict(helpers=SPLISH_DAM % dict(front=FRONT, compression=COMPRESSION)), py_peer,
                                [*common, str(scene)], preload),
     })
     if args.only:

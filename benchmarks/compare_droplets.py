@@ -45,7 +45,7 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from compare import (PRELOAD, SHIZUKU_RUN, SPLISH_RUN, best_runs, common_arguments,  # noqa: E402
+from compare import (COMPRESSION, PRELOAD, SHIZUKU_RUN, SPLISH_RUN, best_runs, common_arguments,  # noqa: E402
                      ensure_peers, interleave, machine, render_table, replace_section)
 
 CASE = "droplet-collision"
@@ -83,22 +83,21 @@ def shape(x, dx):
 
 SHIZUKU_DROPS = r'''
 %(shape)s
+%(compression)s
 
 def measure(s, liq, cfg):
-    err = np.maximum(s.rho[liq] / cfg.fluid.density - 1.0, 0.0)   # compression (as in compare.py)
     return {"drop_particles": int(liq.sum()), **shape(s.x[liq], cfg.numerics.dx),
-            "density_error_max": float(err.max()), "density_error_mean": float(err.mean())}
+            **compression(s.rho[liq], cfg.fluid.density)}
 '''
 """The shizuku driver's figures (compare.SHIZUKU_RUN) for the drops."""
 
 SPLISH_DROPS = r'''
 %(shape)s
+%(compression)s
 
 def measure(fm, n, pos):
-    rho = np.array([fm.getDensity(i) for i in range(n)])
-    err = np.maximum(rho / fm.getDensity0() - 1.0, 0.0)   # compression (as in compare.py)
     return {"drop_particles": int(n), **shape(pos, dx),
-            "density_error_max": float(err.max()), "density_error_mean": float(err.mean())}
+            **compression(np.array([fm.getDensity(i) for i in range(n)]), fm.getDensity0())}
 '''
 """The SPlisHSPlasH driver's figures (compare.SPLISH_RUN) for the drops."""
 
@@ -238,11 +237,11 @@ def main() -> None:
     case = case_lattice(tmp)
     preload = {"LD_PRELOAD": PRELOAD} if Path(PRELOAD).exists() else {}
     T = str(args.end_time)
-    splish = SPLISH_RUN % dict(helpers=SPLISH_DROPS % dict(shape=SHAPE))
+    splish = SPLISH_RUN % dict(helpers=SPLISH_DROPS % dict(shape=SHAPE, compression=COMPRESSION))
     dx = str(case["dx"])
     codes = {
         "shizuku": (SHIZUKU_RUN % dict(setup=f"T = float(sys.argv[1])\ncfg = shizuku.load_case({CASE!r})",
-                                       helpers=SHIZUKU_DROPS % dict(shape=SHAPE)), sys.executable, [T], {}),
+                                       helpers=SHIZUKU_DROPS % dict(shape=SHAPE, compression=COMPRESSION)), sys.executable, [T], {}),
         "splishsplash-akinci2013": (splish, py_peer, [dx, T, str(splish_scene(case, args.end_time, tmp, "akinci2013"))],
                                     preload),
         "splishsplash-zr2020": (splish, py_peer, [dx, T, str(splish_scene(case, args.end_time, tmp, "zr2020"))], preload),

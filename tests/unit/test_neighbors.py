@@ -95,8 +95,7 @@ def test_component_forest_spans_each_cluster():
         # the forest alone joins each cluster: its own union-find gives the same roots
         parent = np.arange(len(xs))
         for a, b in forest:
-            ra, rb = neighbors._find(parent, a), neighbors._find(parent, b)
-            parent[max(ra, rb)] = min(ra, rb)
+            neighbors._union(parent, a, b)
         assert np.array_equal(neighbors._flatten(parent), roots)
 
 
