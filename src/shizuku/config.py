@@ -87,6 +87,12 @@ class SolverSection(_Section):
         0.8, "-", "spectral radius of the relaxed Jacobi iteration assumed by the Chebyshev weights (the error's "
         "contraction per plain sweep; too low gives less acceleration, too high overshoots)", gt=0.0, lt=1.0)
     warm_start: bool = _f(False, "-", "incremental projection: apply the previous step's pressure in the predictor and solve only for the increment (fewer sweeps; in the hydrostatic tank the pressure error left inside the tolerance persists and drives slow spurious flow, while inside a drop it keeps the Laplace pressure: the drop cases turn it on; off = the paper's scheme, P rebuilt every step)")
+    warm_start_region: Literal["all", "interior"] = _f(
+        "all", "-", "with warm_start, which liquid carries its pressure into the next step: 'all', or 'interior' "
+        "(the free-surface particles and the liquid within one kernel support 2h of them start each step's "
+        "correction from P = 0, the liquid deeper down from its previous pressure: the carried surface pressure "
+        "feeds a drop's oscillation at a rate that grows with the step, docs/method.md 'Known limitations'; "
+        "needs the free-surface detection, i.e. surface tension or shifting on)")
     initial_pressure: Literal["zero", "hydrostatic"] = _f(
         "hydrostatic", "-", "pressure at t = 0: zero, or rho0 |g| times the depth below the top of each liquid column")
     max_nonconverged_steps: int = _f(50, "-", "stop the run after this many consecutive steps at the iteration cap", ge=1)
@@ -310,6 +316,14 @@ class Config(_Section):
             raise ValueError("domain.hi must exceed domain.lo on every axis")
         if (d.lo is None) != (d.hi is None):
             raise ValueError("give both domain.lo and domain.hi, or neither")
+        if self.solver.warm_start_region != "all" and not self.solver.warm_start:
+            raise ValueError(f"solver.warm_start_region = {self.solver.warm_start_region!r} needs solver.warm_start = true "
+                             "(without it no pressure is carried from step to step)")
+        if (self.solver.warm_start_region != "all" and self.surface_tension.coefficient == 0.0
+                and self.shifting.method == "none"):
+            raise ValueError(f"solver.warm_start_region = {self.solver.warm_start_region!r} needs the free-surface "
+                             "detection, which runs only with surface tension (surface_tension.coefficient > 0) or "
+                             "shifting (shifting.method != 'none')")
         if self.phase_change.enabled and not self.heat.enabled:
             raise ValueError("phase_change.enabled needs heat.enabled = true (the enthalpy changes by conduction)")
         if self.time.dt_min >= self.time.dt_max:

@@ -58,6 +58,7 @@ class Params:
     xi: float = 5.0            # Monaghan-Cleary-Gingold coefficient on the lattice (kernels.mcg_moment)
     acceleration: str = "none"  # registry name, see physics.pressure_correction.ACCELERATIONS
     spectral_radius: float = 0.0  # of the relaxed Jacobi iteration, sets the Chebyshev weights
+    warm_start_region: str = "all"  # registry name, see physics.pressure_correction.WARM_START_REGIONS
 
 
 @dataclass
@@ -152,19 +153,27 @@ def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=N
     #    shifting only; ws.band is computed BAND_HOPS supports deep, as shifting reads it); the
     #    detection's pair pass also forms the pressure predictor's sum (stage 1) where both run
     detection = tension is not None or par.shifting != "none"
-    if par.warm_start and detection:
+    # (the warm start's "interior" region: the pressure near the surface restarts from zero, so
+    # the predictor's sum waits for the band and runs as its own pass)
+    restart = pressure_correction.restart_depth(par.warm_start_region) if par.warm_start else None
+    fused = par.warm_start and detection and restart is None
+    if fused:
         pressure_correction.predictor_coefficients(s.x, s.phase, ws.liquid_w, near.start, near.nbr, ws.liquid,
                                                    ws.near_walls, par.h, par.sigma, par.box, par.rho0, par.gravity,
                                                    s.rho, s.p, ws.dp, ws.err, ws.coef)
     if detection:
         surface.detect(s.x, s.m, s.rho, s.phase, near.start, near.nbr, par.h, par.sigma_g, par.box, par.rho0, ws.lam,
                        ws.normal, ws.surface, idx=ws.liquid, grad_c=ws.grad_c,
-                       coef=ws.coef if par.warm_start else None, grad_p=ws.vec)
+                       coef=ws.coef if fused else None, grad_p=ws.vec)
         surface.surface_band(s.x, s.phase, near.start, near.nbr, par.h, par.box, ws.surface, shifting.BAND_HOPS, ws.band)
+    if restart is not None:
+        if not detection:
+            raise ValueError("the warm-start region needs the free-surface detection (surface tension or shifting)")
+        pressure_correction.restart_near_surface(s.p, ws.liquid, ws.band, restart)
     # 1. external forces (and, incremental scheme, the previous step's pressure gradient), then the
     #    inertial move
     if par.warm_start:
-        if detection:
+        if fused:
             pressure_correction.add_pressure_velocity(s.v, ws.liquid, ws.vec, dt)
         else:
             pressure_correction.pressure_predictor(s.x, s.v, s.m, s.phase, ws.liquid_w, near.start, near.nbr,

@@ -1,7 +1,9 @@
 """The position correction's relaxation safeguard (pressure_correction.correction_loop)."""
 
 import numpy as np
+import pytest
 
+from shizuku.config import CaseError, load_case
 from shizuku.physics import pressure_correction as pc
 from shizuku.physics.walls import near_walls
 from shizuku.run import Simulation
@@ -160,3 +162,74 @@ def test_rows_beside_walls_are_marked_and_the_others_skip_the_split_to_round_off
     np.testing.assert_allclose(out["marked"][0], out["all split"][0], rtol=1e-13)
     np.testing.assert_allclose(out["marked"][1], out["all split"][1], rtol=1e-12)
     assert np.all(out["marked"][1] > 0.0)
+
+
+def test_restart_near_surface_clears_exactly_the_band():
+    """The 'interior' warm-start region: P = 0 for the listed liquid within `depth` supports of the
+    surface (band <= depth), every other value untouched (walls, deeper liquid, unlisted rows)."""
+    rng = np.random.default_rng(7)
+    n = 400
+    band = rng.integers(0, 4, n).astype(np.int8)     # 0 surface, 1-2 below it, 3 deeper (FAR-like)
+    idx = np.sort(rng.choice(n, 300, replace=False))  # the liquid
+    p0 = rng.uniform(-1.0, 5.0, n)
+    p = p0.copy()
+    pc.restart_near_surface(p, idx, band, pc.restart_depth("interior"))
+    listed = np.zeros(n, bool)
+    listed[idx] = True
+    cleared = listed & (band <= 1)
+    assert cleared.sum() > 50 and (listed & (band > 1)).sum() > 50
+    assert np.all(p[cleared] == 0.0)
+    assert np.array_equal(p[~cleared], p0[~cleared])
+    assert pc.restart_depth("all") is None
+    with pytest.raises(ValueError, match="unknown warm-start region"):
+        pc.restart_depth("surface")
+
+
+def test_warm_start_region_needs_a_warm_start_and_the_surface_detection():
+    """'interior' without solver.warm_start, or where no free-surface detection runs (no surface
+    tension, no shifting), is a configuration error naming the keys; an unknown name is refused."""
+    with pytest.raises(CaseError, match="needs solver.warm_start = true"):
+        load_case("static-droplet", ["solver.warm_start=false", "solver.warm_start_region=interior"])
+    with pytest.raises(CaseError, match="needs the free-surface detection"):
+        load_case("static-droplet", ["surface_tension.coefficient=0.0", "shifting.method=none",
+                                     "solver.warm_start_region=interior"])
+    with pytest.raises(CaseError, match="warm_start_region"):
+        load_case("static-droplet", ["solver.warm_start_region=surface"])
+    assert load_case("static-droplet", ["solver.warm_start_region=interior"]).solver.warm_start_region == "interior"
+
+
+def test_interior_warm_start_keeps_the_deep_pressure_and_clears_the_band():
+    """A step of a resting drop with the 'interior' region, from a state that carries a pressure:
+    the step clears P on the band (surface particles and the liquid within 2h of them) before its
+    predictor, and leaves the deeper liquid's carried P as it was."""
+    cfg = load_case("static-droplet", ["numerics.dx=1.5e-4", "solver.warm_start_region=interior",
+                                       "case.end_time=0.01"])
+    sim = Simulation(cfg, None)
+    sim.initialise()
+    sim.next_output = 1e9      # (no output: do_step would end its step at the next output time)
+    for _ in range(3):
+        sim.do_step(1e9)
+    seen = {}
+    orig = pc.restart_near_surface
+
+    def spy(p, idx, band, depth):
+        seen["band"] = band.copy()
+        seen["idx"] = idx.copy()
+        seen["before"] = p.copy()
+        orig(p, idx, band, depth)
+        seen["after"] = p.copy()
+
+    pc.restart_near_surface = spy
+    try:
+        sim.do_step(1e9)
+    finally:
+        pc.restart_near_surface = orig
+    band, before, after = seen["band"], seen["before"], seen["after"]
+    liquid = np.zeros(band.shape[0], bool)
+    liquid[seen["idx"]] = True
+    near = liquid & (band <= 1)
+    deep = liquid & (band > 1)
+    assert near.sum() > 0 and deep.sum() > 0
+    assert np.all(after[near] == 0.0)
+    assert np.array_equal(after[deep], before[deep])
+    assert np.abs(before[near]).max() > 0.0      # the band did carry a pressure, which was cleared

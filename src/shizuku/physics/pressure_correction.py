@@ -59,6 +59,15 @@ predictor applies the previous step's pressure gradient together with the extern
 the step's start positions, and the iteration only finds the pressure *increment*.  A steady
 pressure field (hydrostatics, a drop's Laplace pressure) then needs no sweep at all, and the
 velocity is not loaded with the noise of re-solving it from zero every step.
+Registered warm-start regions (WARM_START_REGIONS): ``all`` carries every liquid particle's P;
+``interior`` restarts the free-surface particles and the liquid within one kernel support (2h)
+of them from P = 0 each step (:func:`restart_near_surface`), the deeper liquid keeping its P.
+The pressure carried in that band feeds a drop's oscillation at a rate that grows with the step
+(docs/method.md, "Known limitations": at the capillary number 0.5 the collided drop's kinetic
+energy fell ×0.82 over 1.5 s with ``all``, ×0.59 with ``interior`` and ×0.58 with no warm start
+at all, ×0.54 at 0.25 with ``all``), while the deep liquid's carried P keeps the drop's Laplace
+pressure (interior mean 0.1071 Pa with ``interior``, 0.1073 with ``all``, 0.0981 with none;
+2γ/R = 0.1142 Pa).
 """
 
 from __future__ import annotations
@@ -506,6 +515,30 @@ METHODS = {"particle-diagonal": True, "uniform-diagonal": False}
 
 # registry: acceleration name -> whether the sweeps are Chebyshev-accelerated (chebyshev_increments)
 ACCELERATIONS = {"chebyshev": True, "none": False}
+
+# registry: warm-start region name -> the deepest surface.surface_band value whose pressure
+# restarts from zero each step (restart_near_surface), or None: every particle carries its P
+WARM_START_REGIONS = {"all": None, "interior": 1}
+
+
+def restart_depth(region: str):
+    """The band depth that :func:`restart_near_surface` clears for the registered ``region``."""
+    try:
+        return WARM_START_REGIONS[region]
+    except KeyError:
+        raise ValueError(f"unknown warm-start region {region!r}; known: {sorted(WARM_START_REGIONS)}") from None
+
+
+@njit(parallel=True, cache=True)
+def restart_near_surface(p, idx, band, depth):
+    """P_a = 0 for the liquid particles ``idx`` within ``depth`` kernel supports of the free
+    surface (band_a <= depth, surface.surface_band): with the warm start, their correction starts
+    from zero, as the paper's non-incremental scheme does everywhere (SPEC §1, step 3), while the
+    deeper liquid carries its pressure (the ``interior`` warm-start region, WARM_START_REGIONS)."""
+    for i in prange(idx.shape[0]):
+        a = idx[i]
+        if band[a] <= depth:
+            p[a] = 0.0
 
 
 def correct_positions(method: str, cut=None, drift=np.inf, acceleration="none", spectral_radius=0.0, prev=None,
