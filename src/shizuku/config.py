@@ -91,8 +91,9 @@ class SolverSection(_Section):
         "all", "-", "with warm_start, which liquid carries its pressure into the next step: 'all', or 'interior' "
         "(the free-surface particles and the liquid within one kernel support 2h of them start each step's "
         "correction from P = 0, the liquid deeper down from its previous pressure: the carried surface pressure "
-        "feeds a drop's oscillation at a rate that grows with the step, docs/method.md 'Known limitations'; "
-        "needs the free-surface detection, i.e. surface tension or shifting on)")
+        "feeds a drop's oscillation at a rate that grows with the step, but restarting it can let particle-scale "
+        "motion grow instead, docs/method.md 'Known limitations'; needs the free-surface detection, i.e. surface "
+        "tension or shifting on)")
     initial_pressure: Literal["zero", "hydrostatic"] = _f(
         "hydrostatic", "-", "pressure at t = 0: zero, or rho0 |g| times the depth below the top of each liquid column")
     max_nonconverged_steps: int = _f(50, "-", "stop the run after this many consecutive steps at the iteration cap", ge=1)

@@ -67,7 +67,8 @@ The pressure carried in that band feeds a drop's oscillation at a rate that grow
 energy fell ×0.82 over 1.5 s with ``all``, ×0.59 with ``interior`` and ×0.58 with no warm start
 at all, ×0.54 at 0.25 with ``all``), while the deep liquid's carried P keeps the drop's Laplace
 pressure (interior mean 0.1071 Pa with ``interior``, 0.1073 with ``all``, 0.0981 with none;
-2γ/R = 0.1142 Pa).
+2γ/R = 0.1142 Pa).  But on the coarser 0.13-mm collision the band restart lets particle-scale
+motion grow from 5 s on (aspect 1.066 at 10 s), as the cold start does: no built-in case uses it.
 """
 
 from __future__ import annotations
