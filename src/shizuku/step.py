@@ -3,7 +3,9 @@
     0. free surface and normals              surface.py (Marrone et al. 2010)
     1. external forces and inertial move     v* = v + dt (F/rho - grad P_old/rho) ; r* = r + dt v*
                                              F: gravity, surface tension (eq. 4, surface_tension.py)
-                                             (eq. 2, 3rd term; P_old: incremental projection)
+                                             (eq. 2, 3rd term; P_old: incremental projection;
+                                             warm_start_region "interior": P_old = 0 on the
+                                             surface band, pressure_correction.restart_near_surface)
     2. viscous term at r*                    v** = v* + dt a_visc ; r** = r* + dt^2 a_visc (eq. 2, 2nd term)
     3. position correction                   iterate  rho (eq. 1) -> dp -> dr (eq. 2, 1st term)
                                              until the density is uniform; P = P_old + sum of dp
