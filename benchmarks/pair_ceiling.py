@@ -76,20 +76,25 @@ def timed_interleaved(fns: dict, repeats: int, rounds: int) -> dict:
     return best
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--dx", type=float, default=0.05)
-    ap.add_argument("--repeats", type=int, default=20, help="calls per timed block")
-    ap.add_argument("--rounds", type=int, default=5, help="interleaved blocks per loop; the best block counts")
-    args = ap.parse_args()
-    cfg = shizuku.load_case("dam-break", overrides={"numerics.dx": args.dx, "body.0.hi": list(COLUMN),
+def dam_state(dx: float):
+    """compare.py's dam break at spacing ``dx`` after three steps: (state, params, lists, workspace)."""
+    cfg = shizuku.load_case("dam-break", overrides={"numerics.dx": dx, "body.0.hi": list(COLUMN),
                                                     "wall.0.hi": list(BOX)})
     sim = Simulation(cfg, None)
     sim.initialise()
     sim.next_output = 1e9
     for _ in range(3):
         sim.do_step(1.0)
-    s, par, nl, ws = sim.state, sim.par, sim.nl, sim.ws
+    return sim.state, sim.par, sim.nl, sim.ws
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--dx", type=float, default=0.05)
+    ap.add_argument("--repeats", type=int, default=20, help="calls per timed block")
+    ap.add_argument("--rounds", type=int, default=5, help="interleaved blocks per loop; the best block counts")
+    args = ap.parse_args()
+    s, par, nl, ws = dam_state(args.dx)
     entries = int(nl.nbr.size)
     liq = ws.liquid
     liquid_entries = int((nl.start[liq + 1] - nl.start[liq]).sum())   # the lists all three loops walk

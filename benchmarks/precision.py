@@ -1,0 +1,119 @@
+"""Would single precision close the gap to SPlisHSPlasH (whose PyPI build is single precision)?
+
+    python benchmarks/precision.py [--dx 0.05] [--repeats 20] [--rounds 5]
+
+Times, on the dam-break state of ``pair_ceiling.py`` (the same lists), the ceiling loop of that
+script (rho_a = sum_b m_b W_ab, float64, positions (n, 3)) against the same loop in float32 and
+both with the positions stored by axis ((3, n), "SoA"), 1 and 2 threads, interleaved blocks, the
+best block counting.  Prints entries per second, each loop's ratio to the float64 ceiling, the
+largest relative difference of the sums, and how LLVM compiled the inner loop: the count of
+512-bit (zmm) and 256-bit (ymm) register uses and of gather instructions in the assembly (numba
+compiles for the host CPU).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+from pair_ceiling import ceiling_density, dam_state, timed_interleaved
+
+
+@njit(inline="always", fastmath=True)
+def _w32(r, inv_h, c):
+    """The cubic spline of kernels.w in float32, branch-free, c = sigma / 4."""
+    q = r * inv_h
+    t2 = max(np.float32(2.0) - q, np.float32(0.0))
+    t1 = max(np.float32(1.0) - q, np.float32(0.0))
+    return c * (t2 * t2 * t2 - np.float32(4.0) * t1 * t1 * t1)
+
+
+@njit(parallel=True, fastmath=True)
+def density32(x, m, start, nbr, idx, h, sigma, out):
+    inv_h = np.float32(1.0 / h)
+    c = np.float32(0.25 * sigma)
+    for i in prange(idx.shape[0]):
+        a = idx[i]
+        s = np.float32(0.0)
+        for k in range(start[a], start[a + 1]):
+            b = nbr[k]
+            dx = x[a, 0] - x[b, 0]
+            dy = x[a, 1] - x[b, 1]
+            dz = x[a, 2] - x[b, 2]
+            s += m[b] * _w32(np.sqrt(dx * dx + dy * dy + dz * dz), inv_h, c)
+        out[a] = s
+
+
+@njit(parallel=True, fastmath=True)
+def density_soa(xs, m, start, nbr, idx, h, sigma, out):
+    """Either precision (the arrays' dtype), positions by axis."""
+    one = xs[0, 0] * 0 + 1      # 1 in the arrays' precision
+    inv_h = one / h
+    c = one * 0.25 * sigma
+    for i in prange(idx.shape[0]):
+        a = idx[i]
+        s = one * 0
+        for k in range(start[a], start[a + 1]):
+            b = nbr[k]
+            dx = xs[0, a] - xs[0, b]
+            dy = xs[1, a] - xs[1, b]
+            dz = xs[2, a] - xs[2, b]
+            q = np.sqrt(dx * dx + dy * dy + dz * dz) * inv_h
+            t2 = max(2 * one - q, 0 * one)
+            t1 = max(one - q, 0 * one)
+            s += m[b] * (c * (t2 * t2 * t2 - 4 * one * t1 * t1 * t1))
+        out[a] = s
+
+
+def vector_use(fn, *args) -> dict:
+    """Register and gather counts in the assembly of ``fn`` compiled for ``args`` (numba cannot
+    inspect a version loaded from its cache, so the function is compiled afresh, uncached)."""
+    fresh = njit(parallel=True, fastmath=True)(fn.py_func)
+    fresh(*args)
+    asm = "\n".join(fresh.inspect_asm().values())
+    return {"zmm": asm.count("zmm"), "ymm": asm.count("ymm"), "gathers": asm.count("gather")}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--dx", type=float, default=0.05)
+    ap.add_argument("--repeats", type=int, default=20)
+    ap.add_argument("--rounds", type=int, default=5)
+    args = ap.parse_args()
+    s, par, nl, ws = dam_state(args.dx)
+    liq = ws.liquid
+    entries = int((nl.start[liq + 1] - nl.start[liq]).sum())
+    x64, m64 = s.x, s.m
+    x32, m32 = x64.astype(np.float32), m64.astype(np.float32)
+    soa64 = np.ascontiguousarray(x64.T)
+    soa32 = soa64.astype(np.float32)
+    out = {k: np.zeros(s.n, dt) for k, dt in (("ceiling", float), ("float32", np.float32), ("soa64", float),
+                                               ("soa32", np.float32))}
+    fns = {
+        "ceiling": lambda: ceiling_density(x64, m64, nl.start, nl.nbr, liq, par.h, par.sigma, par.box, out["ceiling"]),
+        "float32": lambda: density32(x32, m32, nl.start, nl.nbr, liq, par.h, par.sigma, out["float32"]),
+        "soa64": lambda: density_soa(soa64, m64, nl.start, nl.nbr, liq, par.h, par.sigma, out["soa64"]),
+        "soa32": lambda: density_soa(soa32, m32, nl.start, nl.nbr, liq, par.h, par.sigma, out["soa32"]),
+    }
+    res = {"liquid_list_entries": entries, "threads": {}}
+    for th in (1, 2):
+        numba.set_num_threads(th)
+        best = timed_interleaved(fns, args.repeats, args.rounds)
+        res["threads"][th] = {k: {"ms": 1e3 * t, "entries_per_s": entries / t, "vs_ceiling": best["ceiling"] / t}
+                              for k, t in best.items()}
+    ref = out["ceiling"][liq]
+    res["max_relative_difference"] = {k: float(np.abs(out[k][liq] - ref).max() / np.abs(ref).max())
+                                      for k in out if k != "ceiling"}
+    res["vector_use"] = {
+        "ceiling": vector_use(ceiling_density, x64, m64, nl.start, nl.nbr, liq, par.h, par.sigma, par.box, out["ceiling"]),
+        "float32": vector_use(density32, x32, m32, nl.start, nl.nbr, liq, par.h, par.sigma, out["float32"]),
+        "soa64": vector_use(density_soa, soa64, m64, nl.start, nl.nbr, liq, par.h, par.sigma, out["soa64"])}
+    print(json.dumps(res, indent=1))
+
+
+if __name__ == "__main__":
+    main()
