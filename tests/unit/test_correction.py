@@ -233,3 +233,37 @@ def test_interior_warm_start_keeps_the_deep_pressure_and_clears_the_band():
     assert np.all(after[near] == 0.0)
     assert np.array_equal(after[deep], before[deep])
     assert np.abs(before[near]).max() > 0.0      # the band did carry a pressure, which was cleared
+
+
+def test_shift_vectors_against_brute_force_with_equal_and_unequal_masses():
+    """pressure_correction.shift_vectors (eq. 2's pressure-gradient shift) against the pair sum
+    -dt^2 sum_b m_b (c_a + c_b) grad_a W_ab over every pair within the support, formed in numpy:
+    with every mass equal (the loop without the m_b gather, uniform_value) and with one mass
+    changed (the loop that gathers m_b)."""
+    from shizuku import load_case
+    from shizuku.kernels import dw_over_r
+
+    sim = Simulation(load_case("dam-break", overrides={"numerics.dx": 0.1, "body.0.hi": [1.0, 1.0, 1.0],
+                                                       "wall.0.hi": [4.0, 1.5, 3.0]}), None)
+    sim.initialise()
+    s, par, nl = sim.state, sim.par, sim.nl
+    liquid = np.flatnonzero(s.phase == LIQUID)
+    rng = np.random.default_rng(7)
+    x = s.x + rng.normal(0.0, 0.05 * sim.cfg.numerics.dx, s.x.shape) * (s.phase == LIQUID)[:, None]
+    coef = rng.normal(0.0, 1.0, s.n)
+    dt2 = 1e-6
+    a_s = liquid[::7]
+    for masses in ("equal", "unequal"):
+        m = s.m.copy()
+        if masses == "unequal":
+            m[liquid[::3]] *= 1.5
+        assert (pc.uniform_value(m) > 0.0) == (masses == "equal")
+        out = np.zeros((s.n, 3))
+        pc.shift_vectors(x, m, nl.start, nl.nbr, liquid, par.h, par.sigma_g, par.box, dt2, coef, out)
+        for a in a_s:
+            d = x[a] - x                       # every particle, no lists
+            r = np.sqrt(np.einsum("ij,ij->i", d, d))
+            near = (r < 2.0 * par.h) & (np.arange(s.n) != a)
+            f = np.array([dw_over_r(ri, par.h, par.sigma_g) for ri in r[near]])
+            ref = -dt2 * ((m[near] * (coef[a] + coef[near]) * f)[:, None] * d[near]).sum(axis=0)
+            np.testing.assert_allclose(out[a], ref, rtol=1e-10, atol=1e-12 * np.abs(ref).max())

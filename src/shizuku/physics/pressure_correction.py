@@ -201,28 +201,68 @@ def density_and_increment(x, m, liquid_w, beside_walls, start, nbr, idx, h, sigm
         dp[a] = inc
 
 
+@njit(cache=True)
+def uniform_value(m):
+    """m[0] where every entry of ``m`` equals it (and is > 0), else 0.0: the particles' common mass
+    (geometry.build_state gives every particle rho0 dx^3), read once per pass by
+    :func:`shift_vectors`."""
+    if m.shape[0] == 0 or not m[0] > 0.0:
+        return 0.0
+    m0 = m[0]
+    for a in range(1, m.shape[0]):
+        if m[a] != m0:
+            return 0.0
+    return m0
+
+
+@njit(inline="always", fastmath=True, cache=True)
+def shift_sum(x, m, start, nbr, a, h, sigma_g, box, coef, equal_masses):
+    """sum_b m_b (c_a + c_b) (dW/dr)/r (x_a - x_b) over the row of a (:func:`shift_vectors`);
+    ``equal_masses`` (a constant at each call, so that the compiled loop keeps one variant):
+    the sum without m_b, which the caller multiplies by the common mass."""
+    sx = 0.0
+    sy = 0.0
+    sz = 0.0
+    ca = coef[a]
+    for k in range(start[a], start[a + 1]):
+        b = nbr[k]
+        dx, dy, dz = pair_vector(x, x, a, b, box)
+        mb = 1.0 if equal_masses else m[b]
+        c = pressure_gradient_pair(ca, coef[b], mb, dw_over_r(np.sqrt(dx * dx + dy * dy + dz * dz), h, sigma_g))
+        sx += c * dx
+        sy += c * dy
+        sz += c * dz
+    return sx, sy, sz
+
+
 @njit(parallel=True, fastmath=True, cache=True)
 def shift_vectors(x, m, start, nbr, idx, h, sigma_g, box, dt2, coef, out):
     """out_a = -dt^2 sum_b m_b (c_a + c_b) grad_a W_ab  for the liquid particles ``idx``, with
     c = dp / rho^2 per particle (:func:`shift_coefficients`): the eq. (2) pressure-gradient term,
     1st term, with the pair factor (dp_a/rho_a^2 + dp_b/rho_b^2) (:func:`pressure_coefficient`).
-    (No test of the distance: the gradient is 0 beyond the support, kernels.dw_over_r.)"""
-    for i in prange(idx.shape[0]):
-        a = idx[i]
-        sx = 0.0
-        sy = 0.0
-        sz = 0.0
-        ca = coef[a]
-        for k in range(start[a], start[a + 1]):
-            b = nbr[k]
-            dx, dy, dz = pair_vector(x, x, a, b, box)
-            c = pressure_gradient_pair(ca, coef[b], m[b], dw_over_r(np.sqrt(dx * dx + dy * dy + dz * dz), h, sigma_g))
-            sx += c * dx
-            sy += c * dy
-            sz += c * dz
-        out[a, 0] = -dt2 * sx
-        out[a, 1] = -dt2 * sy
-        out[a, 2] = -dt2 * sz
+    (No test of the distance: the gradient is 0 beyond the support, kernels.dw_over_r.)
+    Where every particle has the same mass (:func:`uniform_value`; every case built by
+    geometry.build_state) the loop does not gather m_b but multiplies the row's sum by it: on
+    the dam break's lists (benchmarks/pair_ceiling.py's state, best of 5 x 20 calls, 1 and 2
+    threads) the pass ran at 0.91-0.97 of that script's ceiling loop against 0.64-0.75 with the
+    gather (2026-12-19; the same sums to 3e-16).  The two variants are separate parallel loops:
+    chosen per row inside one loop, they ran at 0.67-0.80."""
+    mu = uniform_value(m)
+    if mu > 0.0:
+        f = -dt2 * mu
+        for i in prange(idx.shape[0]):
+            a = idx[i]
+            sx, sy, sz = shift_sum(x, m, start, nbr, a, h, sigma_g, box, coef, True)
+            out[a, 0] = f * sx
+            out[a, 1] = f * sy
+            out[a, 2] = f * sz
+    else:
+        for i in prange(idx.shape[0]):
+            a = idx[i]
+            sx, sy, sz = shift_sum(x, m, start, nbr, a, h, sigma_g, box, coef, False)
+            out[a, 0] = -dt2 * sx
+            out[a, 1] = -dt2 * sy
+            out[a, 2] = -dt2 * sz
 
 
 @njit(parallel=True, fastmath=True, cache=True)
