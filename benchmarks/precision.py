@@ -24,8 +24,10 @@ from pair_ceiling import ceiling_density, dam_state, timed_interleaved
 
 
 @njit(inline="always", fastmath=True)
-def _w32(r, inv_h, c):
-    """The cubic spline of kernels.w in float32, branch-free, c = sigma / 4."""
+def _w_cubic(r, inv_h, c):
+    """kernels.w's branch-free cubic spline in the precision of ``r``, ``inv_h`` = 1/h and ``c`` =
+    sigma / 4 (its constants are float32, exact in either precision, so none promotes a float32
+    sum to float64)."""
     q = r * inv_h
     t2 = max(np.float32(2.0) - q, np.float32(0.0))
     t1 = max(np.float32(1.0) - q, np.float32(0.0))
@@ -33,39 +35,32 @@ def _w32(r, inv_h, c):
 
 
 @njit(parallel=True, fastmath=True)
-def density32(x, m, start, nbr, idx, h, sigma, out):
-    inv_h = np.float32(1.0 / h)
-    c = np.float32(0.25 * sigma)
+def density_aos(x, m, start, nbr, idx, inv_h, c, out):
+    """Sum of m_b W_ab in the precision of the arrays and of ``inv_h``, ``c``; positions (n, 3)."""
     for i in prange(idx.shape[0]):
         a = idx[i]
-        s = np.float32(0.0)
+        s = c - c
         for k in range(start[a], start[a + 1]):
             b = nbr[k]
             dx = x[a, 0] - x[b, 0]
             dy = x[a, 1] - x[b, 1]
             dz = x[a, 2] - x[b, 2]
-            s += m[b] * _w32(np.sqrt(dx * dx + dy * dy + dz * dz), inv_h, c)
+            s += m[b] * _w_cubic(np.sqrt(dx * dx + dy * dy + dz * dz), inv_h, c)
         out[a] = s
 
 
 @njit(parallel=True, fastmath=True)
-def density_soa(xs, m, start, nbr, idx, h, sigma, out):
-    """Either precision (the arrays' dtype), positions by axis."""
-    one = xs[0, 0] * 0 + 1      # 1 in the arrays' precision
-    inv_h = one / h
-    c = one * 0.25 * sigma
+def density_soa(xs, m, start, nbr, idx, inv_h, c, out):
+    """The same with the positions by axis, (3, n)."""
     for i in prange(idx.shape[0]):
         a = idx[i]
-        s = one * 0
+        s = c - c
         for k in range(start[a], start[a + 1]):
             b = nbr[k]
             dx = xs[0, a] - xs[0, b]
             dy = xs[1, a] - xs[1, b]
             dz = xs[2, a] - xs[2, b]
-            q = np.sqrt(dx * dx + dy * dy + dz * dz) * inv_h
-            t2 = max(2 * one - q, 0 * one)
-            t1 = max(one - q, 0 * one)
-            s += m[b] * (c * (t2 * t2 * t2 - 4 * one * t1 * t1 * t1))
+            s += m[b] * _w_cubic(np.sqrt(dx * dx + dy * dy + dz * dz), inv_h, c)
         out[a] = s
 
 
@@ -93,11 +88,13 @@ def main() -> None:
     soa32 = soa64.astype(np.float32)
     out = {k: np.zeros(s.n, dt) for k, dt in (("ceiling", float), ("float32", np.float32), ("soa64", float),
                                                ("soa32", np.float32))}
+    k32 = (np.float32(1.0 / par.h), np.float32(0.25 * par.sigma))   # the constants in each precision
+    k64 = (1.0 / par.h, 0.25 * par.sigma)
     fns = {
         "ceiling": lambda: ceiling_density(x64, m64, nl.start, nl.nbr, liq, par.h, par.sigma, par.box, out["ceiling"]),
-        "float32": lambda: density32(x32, m32, nl.start, nl.nbr, liq, par.h, par.sigma, out["float32"]),
-        "soa64": lambda: density_soa(soa64, m64, nl.start, nl.nbr, liq, par.h, par.sigma, out["soa64"]),
-        "soa32": lambda: density_soa(soa32, m32, nl.start, nl.nbr, liq, par.h, par.sigma, out["soa32"]),
+        "float32": lambda: density_aos(x32, m32, nl.start, nl.nbr, liq, *k32, out["float32"]),
+        "soa64": lambda: density_soa(soa64, m64, nl.start, nl.nbr, liq, *k64, out["soa64"]),
+        "soa32": lambda: density_soa(soa32, m32, nl.start, nl.nbr, liq, *k32, out["soa32"]),
     }
     res = {"liquid_list_entries": entries, "threads": {}}
     for th in (1, 2):
@@ -110,8 +107,8 @@ def main() -> None:
                                       for k in out if k != "ceiling"}
     res["vector_use"] = {
         "ceiling": vector_use(ceiling_density, x64, m64, nl.start, nl.nbr, liq, par.h, par.sigma, par.box, out["ceiling"]),
-        "float32": vector_use(density32, x32, m32, nl.start, nl.nbr, liq, par.h, par.sigma, out["float32"]),
-        "soa64": vector_use(density_soa, soa64, m64, nl.start, nl.nbr, liq, par.h, par.sigma, out["soa64"])}
+        "float32": vector_use(density_aos, x32, m32, nl.start, nl.nbr, liq, *k32, out["float32"]),
+        "soa32": vector_use(density_soa, soa32, m32, nl.start, nl.nbr, liq, *k32, out["soa32"])}
     print(json.dumps(res, indent=1))
 
 
