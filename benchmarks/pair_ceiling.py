@@ -32,13 +32,13 @@ from compare import BOX, COLUMN
 from shizuku.kernels import pair_vector, w
 from shizuku.physics import pressure_correction as pc
 from shizuku.physics import walls
+from shizuku.records import fields, pairs
 from shizuku.run import Simulation
 
 
 @njit(parallel=True, fastmath=True, cache=True)
 def ceiling_density(x, m, start, nbr, idx, h, sigma, box, out):
-    # (no test of the distance: kernels.w is 0 beyond the support without a branch, and the loop
-    # without the test ran 10-12 % faster than with it, 2026-12-17)
+    # (no test of the distance: kernels.w is 0 beyond the support without a branch)
     for i in prange(idx.shape[0]):
         a = idx[i]
         s = 0.0
@@ -54,9 +54,8 @@ def fresh_pass(s, nl, par, ws, p) -> None:
     beside walls (walls.liquid_beside_walls, whose rows skip the liquid/wall split) counted in:
     that marking serves this pass alone."""
     walls.liquid_beside_walls(s.phase, nl.start, nl.nbr, ws.near_walls, ws.beside_walls, nl.wall_rows)
-    pc.density_and_increment(s.x, s.m, ws.liquid_w, ws.beside_walls, nl.start, nl.nbr, ws.liquid, par.h, par.sigma,
-                             par.sigma_g, par.box, par.rho0, p, 1e-6, 0.5, True, par.d_uniform, ws.p_floor, s.rho,
-                             ws.dp, ws.err, ws.diag, True)
+    pc.density_and_increment(fields(s)._replace(p=p), pairs(nl), ws.sets(), par.kernel, par.solver, ws.correction(),
+                             1e-6, 0.5, True)
 
 
 def timed_interleaved(fns: dict, repeats: int, rounds: int) -> dict:
@@ -102,18 +101,17 @@ def main() -> None:
     p = s.p.copy()
     res = {"particles": int((s.phase == 0).sum()), "list_entries": entries, "liquid_list_entries": liquid_entries,
            "threads": {}}
+    K = par.kernel
     for th in (1, 2):
         numba.set_num_threads(th)
         p_shift = p.copy()
+        P, S, corr = pairs(nl), ws.sets(), ws.correction()
+        F, F_shift = fields(s)._replace(p=p), fields(s)._replace(p=p_shift)
         best = timed_interleaved({
-            "ceiling": lambda: ceiling_density(s.x, s.m, nl.start, nl.nbr, liq, par.h, par.sigma, par.box, out),
-            "density": lambda: pc.density_and_increment(s.x, s.m, ws.liquid_w, ws.beside_walls, nl.start, nl.nbr,
-                                                        ws.liquid, par.h, par.sigma, par.sigma_g, par.box, par.rho0, p,
-                                                        1e-6, 0.5, True, par.d_uniform, ws.p_floor, s.rho, ws.dp,
-                                                        ws.err, ws.diag, False),
+            "ceiling": lambda: ceiling_density(s.x, s.m, nl.start, nl.nbr, liq, K.h, K.sigma, K.box, out),
+            "density": lambda: pc.density_and_increment(F, P, S, K, par.solver, corr, 1e-6, 0.5, False),
             "fresh": lambda: fresh_pass(s, nl, par, ws, p),
-            "shift": lambda: pc.shift(s.x, s.m, s.phase, nl.start, nl.nbr, ws.liquid, ws.near_walls, par.h, par.sigma_g,
-                                      par.box, par.rho0, s.rho, 1e-6, ws.dp, p_shift, ws.coef, ws.vec),
+            "shift": lambda: pc.shift(F_shift, P, S, K, par.rho0, 1e-6, corr),
         }, args.repeats, args.rounds)
         t_ceil, t_dens, t_fresh, t_shift = best["ceiling"], best["density"], best["fresh"], best["shift"]
         res["threads"][th] = {

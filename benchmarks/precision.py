@@ -88,10 +88,10 @@ def main() -> None:
     soa32 = soa64.astype(np.float32)
     out = {k: np.zeros(s.n, dt) for k, dt in (("ceiling", float), ("float32", np.float32), ("soa64", float),
                                                ("soa32", np.float32))}
-    k32 = (np.float32(1.0 / par.h), np.float32(0.25 * par.sigma))   # the constants in each precision
-    k64 = (1.0 / par.h, 0.25 * par.sigma)
+    k32 = (np.float32(1.0 / par.h), np.float32(0.25 * par.kernel.sigma))   # the constants in each precision
+    k64 = (1.0 / par.h, 0.25 * par.kernel.sigma)
     fns = {
-        "ceiling": lambda: ceiling_density(x64, m64, nl.start, nl.nbr, liq, par.h, par.sigma, par.box, out["ceiling"]),
+        "ceiling": lambda: ceiling_density(x64, m64, nl.start, nl.nbr, liq, par.h, par.kernel.sigma, par.kernel.box, out["ceiling"]),
         "float32": lambda: density_aos(x32, m32, nl.start, nl.nbr, liq, *k32, out["float32"]),
         "soa64": lambda: density_soa(soa64, m64, nl.start, nl.nbr, liq, *k64, out["soa64"]),
         "soa32": lambda: density_soa(soa32, m32, nl.start, nl.nbr, liq, *k32, out["soa32"]),
@@ -106,7 +106,7 @@ def main() -> None:
     res["max_relative_difference"] = {k: float(np.abs(out[k][liq] - ref).max() / np.abs(ref).max())
                                       for k in out if k != "ceiling"}
     res["vector_use"] = {
-        "ceiling": vector_use(ceiling_density, x64, m64, nl.start, nl.nbr, liq, par.h, par.sigma, par.box, out["ceiling"]),
+        "ceiling": vector_use(ceiling_density, x64, m64, nl.start, nl.nbr, liq, par.h, par.kernel.sigma, par.kernel.box, out["ceiling"]),
         "float32": vector_use(density_aos, x32, m32, nl.start, nl.nbr, liq, *k32, out["float32"]),
         "soa32": vector_use(density_soa, soa32, m32, nl.start, nl.nbr, liq, *k32, out["soa32"])}
     print(json.dumps(res, indent=1))

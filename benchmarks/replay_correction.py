@@ -19,9 +19,6 @@ import argparse
 
 import numpy as np
 
-COPIED = ("x", "rho", "p", "dp", "err", "work", "coef", "diag")   # the arrays the correction writes
-
-
 def parse_variant(text: str) -> dict:
     parts = text.split(":")
     if len(parts) not in (2, 3):
@@ -53,18 +50,15 @@ def main() -> None:
     sweeps = np.zeros(len(variants) + 1)
     capped = np.zeros(len(variants) + 1, int)
 
-    def replay(method, cut=None, drift=np.inf, acceleration="none", spectral_radius=0.0, prev=None, **kw):
+    def replay(F, full, S, K, sv, ws, dt, omega, cut=None, drift=np.inf):
         for j, v in enumerate(variants):
-            k = dict(kw)
-            for name in COPIED:
-                k[name] = kw[name].copy()
-            k["omega"] = v["omega"]
-            r = own(method, cut=cut, drift=drift, acceleration=v["acceleration"],
-                    spectral_radius=v["spectral_radius"], prev=np.zeros_like(kw["dp"]), **k)
+            radius = v["spectral_radius"] if pc.ACCELERATIONS[v["acceleration"]] else 0.0
+            Fc = F._replace(x=F.x.copy(), rho=F.rho.copy(), p=F.p.copy())
+            wc = pc.Scratch(*(a.copy() for a in ws))._replace(prev=np.zeros_like(ws.prev))
+            r = own(Fc, full, S, K, sv._replace(radius=radius), wc, dt, v["omega"], cut=cut, drift=drift)
             sweeps[j] += r[0]
             capped[j] += not r[2]
-        r = own(method, cut=cut, drift=drift, acceleration=acceleration, spectral_radius=spectral_radius,
-                prev=prev, **kw)
+        r = own(F, full, S, K, sv, ws, dt, omega, cut=cut, drift=drift)
         sweeps[-1] += r[0]
         capped[-1] += not r[2]
         return r

@@ -37,7 +37,10 @@ from .physics import heat as heat_mod
 from .physics import surface, viscosity, walls
 from .physics.density import summation_density
 from .physics.surface_tension import SurfaceTension
-from .physics.pressure_correction import lattice_diagonal
+from .physics.pressure_correction import lattice_diagonal, solver_settings
+from .physics.shifting import BAND_HOPS, Shifting
+from .physics.viscosity import Viscous
+from .records import Kernel, fields, pairs
 from .state import LIQUID, SOLID, WALL, ParticleState, all_finite, any_outside
 from .step import Params, StepInfo, Workspace, advance
 
@@ -76,18 +79,19 @@ def make_params(cfg: Config) -> Params:
         for k in range(3):
             if cfg.domain.periodic[k]:
                 box[k] = cfg.domain.hi[k] - cfg.domain.lo[k]
-    return Params(h=h, sigma=sigma, sigma_g=sigma_g, sigma_v=sigma_v, rho0=cfg.fluid.density, gravity=np.asarray(cfg.physics.gravity, float),
-                  box=box, method=cfg.solver.method, tol=cfg.solver.density_tolerance,
-                  max_iter=cfg.solver.max_iterations, omega=cfg.solver.relaxation,
-                  warm_start=cfg.solver.warm_start, warm_start_region=cfg.solver.warm_start_region,
-                  acceleration=cfg.solver.acceleration,
-                  spectral_radius=cfg.solver.spectral_radius,
-                  dx=cfg.numerics.dx, shifting=cfg.shifting.method, shift_coeff=cfg.shifting.coefficient,
-                  shift_cap=cfg.shifting.max_shift * cfg.numerics.dx,
-                  w_dx=float(w_scalar(cfg.numerics.dx, h, sigma)),
-                  d_uniform=lattice_diagonal(h, cfg.numerics.dx, sigma_g, m, cfg.fluid.density),
-                  mcg=viscosity.mcg_weight(cfg.numerics.viscous_operator, cfg.numerics.morris_fraction),
-                  xi=mcg_moment(cfg.numerics.h_over_dx))
+    rho0 = float(cfg.fluid.density)
+    gravity = np.asarray(cfg.physics.gravity, float)
+    sv = cfg.solver
+    solver = solver_settings(sv.method, sv.acceleration, rho0=rho0, g=gravity, tol=sv.density_tolerance,
+                             max_iter=sv.max_iterations, d_uniform=lattice_diagonal(h, cfg.numerics.dx, sigma_g, m, rho0),
+                             warm_start=sv.warm_start, spectral_radius=sv.spectral_radius)
+    shift = Shifting(rho0=rho0, w_dx=float(w_scalar(cfg.numerics.dx, h, sigma)), coeff=float(cfg.shifting.coefficient),
+                     cap=float(cfg.shifting.max_shift * cfg.numerics.dx), hops=BAND_HOPS)
+    visc = Viscous(mcg=float(viscosity.mcg_weight(cfg.numerics.viscous_operator, cfg.numerics.morris_fraction)),
+                   xi=float(mcg_moment(cfg.numerics.h_over_dx)))
+    return Params(kernel=Kernel(float(h), float(sigma), float(sigma_g), float(sigma_v), box), rho0=rho0,
+                  gravity=gravity, dx=float(cfg.numerics.dx), solver=solver, omega=float(sv.relaxation),
+                  warm_start_region=sv.warm_start_region, shifting=cfg.shifting.method, shift=shift, viscous=visc)
 
 
 def hydrostatic_pressure(s: ParticleState, g: np.ndarray, rho0: float, dx: float) -> np.ndarray:
@@ -144,6 +148,7 @@ class Simulation:
         self.tension = None
         self.heat = None
         self.initial: dict = {}
+        self.stage_times: dict | None = None   # {stage: seconds} where the loop's parts are timed (profile_step.py)
 
     # -- set-up -------------------------------------------------------------------------
     def initialise(self) -> None:
@@ -158,8 +163,7 @@ class Simulation:
         self.rebuild()
         if self.heat is not None:
             self.heat.update_phases(s)
-        summation_density(s.x, s.m, s.phase, self.nl.start, self.nl.nbr, self.par.h, self.par.sigma,
-                          self.par.box, s.rho)
+        summation_density(fields(s), pairs(self.nl), self.par.kernel)
         if cfg.relaxation.time > 0:
             self.relax(cfg.relaxation.time)
         self.initial = analysis.initial_values(cfg, self.state)
@@ -293,7 +297,7 @@ class Simulation:
         ws = self.ws.head(na)
         info = advance(self._head(), self.nl.head(na), self.par, dt, ws,
                        guard=self._guard if self.walls else None, tension=self.tension,
-                       heat=self.heat if heat else None)
+                       heat=self.heat if heat else None, timer=self.stage_times)
         self.ws.take(ws)
         return info
 
@@ -387,15 +391,25 @@ class Simulation:
             self.log(f"t = {self.t:.4g} s: gate removed ({int(gone.sum())} wall particles)")
             self.rebuild()
 
+    def _timed(self, name: str, fn, *args):
+        """fn(*args), its wall time added to stage_times[name] where the stages are timed."""
+        if self.stage_times is None:
+            return fn(*args)
+        t0 = _time.perf_counter()
+        try:
+            return fn(*args)
+        finally:
+            self.stage_times[name] = self.stage_times.get(name, 0.0) + _time.perf_counter() - t0
+
     def do_step(self, end_time: float) -> None:
-        dt, vmax = self.choose_dt()
+        dt, vmax = self._timed("time-step choice", self.choose_dt)
         target = min(self.next_output, end_time)
         if self.t + dt >= target - 1e-12 * max(1.0, target):
             dt = target - self.t
         elif self.t + 2 * dt > target:  # split the remainder evenly, no sliver steps
             dt = 0.5 * (target - self.t)
         if self._needs_rebuild(dt, vmax):
-            self.rebuild()
+            self._timed("neighbour rebuild", self.rebuild)
         s = self.state
         changed = _STEP_CHANGES + (_THERMAL_CHANGES if self.heat is not None else ())
         # the step changes the active head only (the far walls behind it have no neighbours)
@@ -403,7 +417,7 @@ class Simulation:
         backup = {k: getattr(s, k)[:na].copy() for k in changed}
         info = self._advance(dt, heat=True)
         try:
-            self.check()
+            self._timed("checks", self.check)
         except SimulationError:
             for k, a in backup.items():
                 getattr(s, k)[:na] = a
@@ -426,19 +440,19 @@ class Simulation:
             st["nonconverged_total"] += 1
             st["consecutive_nonconverged"] += 1
             if st["consecutive_nonconverged"] == 1:
-                self.log(f"warning: position correction did not reach {self.par.tol:g} within "
-                         f"{self.par.max_iter} sweeps at t = {self.t:.6g} s (error {info.density_error:.3g})")
+                self.log(f"warning: position correction did not reach {self.par.solver.tol:g} within "
+                         f"{self.par.solver.max_iter} sweeps at t = {self.t:.6g} s (error {info.density_error:.3g})")
             if st["consecutive_nonconverged"] >= self.cfg.solver.max_nonconverged_steps:
                 raise SimulationError(
                     f"the position correction did not converge for {st['consecutive_nonconverged']} steps in a row "
-                    f"(density error {info.density_error:.3g} > solver.density_tolerance = {self.par.tol:g} after "
-                    f"{self.par.max_iter} sweeps) at t = {self.t:.6g} s, step {self.step}.")
+                    f"(density error {info.density_error:.3g} > solver.density_tolerance = {self.par.solver.tol:g} after "
+                    f"{self.par.solver.max_iter} sweeps) at t = {self.t:.6g} s, step {self.step}.")
         self.last_info = info
 
     # -- output -----------------------------------------------------------------------------
     def point_data(self, sel: np.ndarray) -> dict[str, np.ndarray]:
         s = self.state
-        _, _, surf = surface.detect_state(s, self.nl, self.par)
+        surf = surface.detect_state(s, self.nl, self.par).surface
         return {"Velocity": s.v[sel], "Pressure": s.p[sel], "Density": s.rho[sel], "Temperature": s.T[sel],
                 "Phase": s.phase[sel].astype(np.int32), "Id": s.id[sel], "Tag": s.tag[sel],
                 "Surface": surf[sel].astype(np.int32)}

@@ -1,5 +1,7 @@
 """The time step — the only place that orders the physics (SPEC §1, the paper's §2).
 
+:func:`advance` runs these stages in this order; each names the arrays it reads and writes.
+
     0. free surface and normals              surface.py (Marrone et al. 2010)
     1. external forces and inertial move     v* = v + dt (F/rho - grad P_old/rho) ; r* = r + dt v*
                                              F: gravity, surface tension (eq. 4, surface_tension.py)
@@ -15,52 +17,54 @@
     7. phase change                          T, phase from h (phase_change.py): a liquid that has
                                              lost its latent heat freezes in place and acts as a wall
 
-The neighbour lists hold the pairs within 2h + skin; steps 0-1 run over them cut to 2h at the
-step's start positions (where surface tension or the predictor runs), steps 2-3 over them cut to
-(2 + TRIM_MARGIN) h after the inertial move (neighbors.trim_lists,
-pressure_correction.correction_loop), and step 5 over the lists of the correction's last sweep
-(unless the wall guard moved a particle): the same pairs, fewer entries.
+Which neighbour pairs each stage runs over is the :class:`Lists` object's business (the lists
+hold the pairs within 2h + skin; a stage asks for those within the support at the current
+positions, and gets them cut to it or whole), so the physics code sees only records.Pairs.
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
 from numba import njit, prange
 
-from .neighbors import NeighborList
 from .physics import body_forces, pressure_correction, shifting, surface, viscosity, walls
+from .physics.pressure_correction import Scratch, Solver
+from .physics.shifting import Shifting
+from .physics.surface import SurfaceFields
+from .physics.viscosity import Viscous
+from .records import Kernel, Pairs, Sets, fields
 from .state import LIQUID, ParticleState
 
+# (a hair over 2h, so that a pair on the support's edge is never lost to rounding)
+SUPPORT = 2.0 * (1.0 + 1e-9)
 
-@dataclass
+
+@dataclass(frozen=True)
 class Params:
-    """Constants of a run, derived once from the configuration."""
+    """Constants of a run, derived once from the configuration (run.make_params), one record per
+    part of the step."""
 
-    h: float
-    sigma: float            # kernel normalisation 1/(pi h^3 S)
-    sigma_g: float          # gradient normalisation 1/(pi h^3 K)
-    sigma_v: float          # viscous-operator normalisation 1/(pi h^3 L)
-    rho0: float
-    gravity: np.ndarray     # (3,) [m/s^2]
-    box: np.ndarray         # (3,) period per axis, 0 = not periodic [m]
-    method: str
-    tol: float
-    max_iter: int
-    omega: float
-    warm_start: bool
-    d_uniform: float
-    dx: float = 0.0            # initial particle spacing [m]
-    shifting: str = "none"     # registry name, see physics.shifting.METHODS
-    shift_coeff: float = 0.0   # A in dr = -A h^2 grad C
-    shift_cap: float = 0.0     # largest shift per step [m]
-    w_dx: float = 1.0          # W(dx) [1/m^3], reference of the anti-clumping term
-    mcg: float = 0.0           # share of the MCG form in the viscous term (viscosity.mcg_weight; 0 = Morris')
-    xi: float = 5.0            # Monaghan-Cleary-Gingold coefficient on the lattice (kernels.mcg_moment)
-    acceleration: str = "none"  # registry name, see physics.pressure_correction.ACCELERATIONS
-    spectral_radius: float = 0.0  # of the relaxed Jacobi iteration, sets the Chebyshev weights
-    warm_start_region: str = "all"  # registry name, see physics.pressure_correction.WARM_START_REGIONS
+    kernel: Kernel             # kernel constants and the periodic box
+    rho0: float                # rest density [kg/m^3]
+    gravity: np.ndarray        # (3,) [m/s^2]
+    dx: float                  # initial particle spacing [m]
+    solver: Solver             # the position correction
+    omega: float               # the correction's relaxation ceiling
+    warm_start_region: str     # registry name, pressure_correction.WARM_START_REGIONS
+    shifting: str              # registry name, shifting.METHODS, or "none"
+    shift: Shifting            # the shifting's constants
+    viscous: Viscous           # the viscous operator's constants
+
+    @property
+    def h(self) -> float:
+        return self.kernel.h
+
+    @property
+    def box(self) -> np.ndarray:
+        return self.kernel.box
 
 
 @dataclass
@@ -71,27 +75,32 @@ class StepInfo:
 
 
 class Workspace:
-    """Work arrays reused from step to step (reallocated only when N changes)."""
+    """Work arrays reused from step to step (reallocated only when N changes), one meaning each."""
 
     def __init__(self, n: int):
         self.n = n
-        self.x_pred = np.zeros((n, 3))
-        self.vec = np.zeros((n, 3))
-        self.vg = np.zeros((n, 3))
-        self.dp = np.zeros(n)
-        self.dp_prev = np.zeros(n)                # the previous sweep's increments (Chebyshev acceleration)
-        self.diag = np.zeros(n)                   # the Jacobi diagonal D of the step (pressure_correction)
-        self.coef = np.zeros(n)                   # dp / rho^2 per particle (pressure_correction.shift)
+        self.x_pred = np.zeros((n, 3))            # positions entering the correction (stage 3) [m]
+        self.grad_p = np.zeros((n, 3))            # the predictor's sum of P_old (stage 1, fused in the detection)
+        self.a_tension = np.zeros((n, 3))         # surface-tension acceleration (stage 1) [m/s^2]
+        self.a_visc = np.zeros((n, 3))            # viscous acceleration (stage 2) [m/s^2]
+        self.vg = np.zeros((n, 3))                # velocities the viscous term reads (walls: ghost) [m/s]
+        self.q = np.zeros(n)                      # m / rho per particle (viscosity.apply_viscosity) [m^3]
+        self.shift = np.zeros((n, 3))             # the shifting's displacement (stage 5) [m]
+        self.dp = np.zeros(n)                     # the correction's arrays: pressure_correction.Scratch
         self.err = np.zeros(n)
-        self.q = np.zeros(n)                      # m / rho per particle (viscosity.apply_viscosity)
+        self.disp = np.zeros((n, 3))
+        self.coef = np.zeros(n)
+        self.diag = np.zeros(n)
+        self.dp_prev = np.zeros(n)
+        self.p_floor = np.zeros(n)                # lower bound of P [Pa] (0, or gamma kappa < 0 under a concave surface)
+        self.p_wall = np.zeros(n)
         self.liquid_w = np.zeros(n)               # 1.0 liquid, 0.0 wall or solid (walls.liquid_weight), each step
         self.beside_walls = np.zeros(n, np.bool_)  # liquid with a wall or solid neighbour (walls.liquid_beside_walls)
-        self.lam = np.ones(n)                     # smallest eigenvalue of the renormalisation matrix
-        self.normal = np.zeros((n, 3))            # outward unit normal (surface particles)
-        self.grad_c = np.zeros((n, 3))            # grad C = sum_b V_b grad W_ab at the step's start (surface.detect)
-        self.surface = np.zeros(n, np.int8)       # 1 = free-surface particle
-        self.band = np.zeros(n, np.int8)          # kernel supports to the free surface (surface.surface_band)
-        self.p_floor = np.zeros(n)                # lower bound of P [Pa] (0, or gamma kappa < 0 under a concave surface)
+        self.lam = np.ones(n)                     # free-surface arrays: surface.SurfaceFields
+        self.normal = np.zeros((n, 3))
+        self.grad_c = np.zeros((n, 3))
+        self.surface = np.zeros(n, np.int8)
+        self.band = np.zeros(n, np.int8)
         self.liquid = np.zeros(0, np.int64)           # indices of the liquid particles (set each step)
         self.near_walls = np.zeros(0, np.int64)       # indices of the walls with liquid nearby (each step)
         self.omega = np.inf                       # relaxation the next correction starts from (capped by Params.omega)
@@ -120,6 +129,55 @@ class Workspace:
             for k in self.STEP_ATTRIBUTES:
                 setattr(self, k, getattr(other, k))
 
+    def sets(self) -> Sets:
+        return Sets(self.liquid, self.near_walls, self.liquid_w, self.beside_walls)
+
+    def correction(self) -> Scratch:
+        return Scratch(self.dp, self.err, self.disp, self.coef, self.diag, self.dp_prev, self.p_floor, self.p_wall)
+
+    def surface_fields(self) -> SurfaceFields:
+        return SurfaceFields(self.lam, self.normal, self.grad_c, self.surface)
+
+
+class Lists:
+    """The neighbour-list policy of one step: which pairs each stage runs over.
+
+    The lists (neighbors.NeighborList) hold the pairs within 2h + skin of the last build, and a
+    third of their entries lie beyond the support.  :meth:`at_start` gives the lists cut to the
+    support at the step's start positions (where enough passes run there to repay the cut:
+    surface tension or the pressure predictor), :meth:`moved` the lists cut to
+    (2 + TRIM_MARGIN) h after the inertial move (stages 2-3), and :meth:`corrected` the lists
+    of the correction's last sweep for stage 5 where they still hold every pair within 2h."""
+
+    def __init__(self, nl, h: float, box: np.ndarray):
+        self.nl = nl
+        self.h = h
+        self.box = box
+        self.full = Pairs(nl.start, nl.nbr)
+        self.start_lists = self.full
+        self.moved_lists = self.full
+        self.last = self.full
+        self.last_drift = np.inf
+
+    def at_start(self, x, cut: bool) -> Pairs:
+        if cut:
+            c = self.nl.cut(x, SUPPORT * self.h, self.box)
+            self.start_lists = Pairs(c.start, c.nbr)
+        return self.start_lists
+
+    def moved(self, x) -> Pairs:
+        c = self.nl.cut(x, (2.0 + pressure_correction.TRIM_MARGIN) * self.h, self.box)
+        self.moved_lists = Pairs(c.start, c.nbr)
+        return self.moved_lists
+
+    def after_correction(self, lists: Pairs, drift: float) -> None:
+        self.last, self.last_drift = lists, drift
+
+    def corrected(self, pushed: int) -> Pairs:
+        """The last sweep's lists unless the wall guard moved a particle or they may miss a pair."""
+        fresh = pushed == 0 and 2.0 * self.last_drift < pressure_correction.TRIM_MARGIN * self.h
+        return self.last if fresh else self.full
+
 
 @njit(parallel=True, fastmath=True, cache=True)
 def _velocity_update(v, x, x_pred, phase, dt):
@@ -129,96 +187,169 @@ def _velocity_update(v, x, x_pred, phase, dt):
                 v[a, k] += (x[a, k] - x_pred[a, k]) / dt
 
 
+@dataclass
+class Step:
+    """What the stages of one step share: the state and its records, the run's constants and
+    terms, the neighbour-list policy, the step's length, and what the stages hand on."""
+
+    s: ParticleState
+    par: Params
+    ws: Workspace
+    lists: Lists
+    dt: float
+    tension: object = None     # physics.surface_tension.SurfaceTension, or None
+    heat: object = None        # physics.heat.HeatTransfer, or None
+    guard: object = None       # callable(state) -> particles pushed out of walls, or None
+    restart: object = None     # the warm start's restart depth (pressure_correction.restart_depth)
+    near: Pairs = None         # the lists at the step's start positions (stages 0-1)
+    moved: Pairs = None        # the lists after the inertial move (stages 2-3)
+    drift: float = 0.0         # bound on the move since ``moved`` was cut [m]
+    pushed: int = 0            # particles the wall guard moved after the correction
+    info: StepInfo = None
+
+    @property
+    def F(self):
+        return fields(self.s)
+
+    @property
+    def detection(self) -> bool:
+        """The free-surface detection runs where surface tension or shifting needs it."""
+        return self.tension is not None or self.par.shifting != "none"
+
+    @property
+    def fused(self) -> bool:
+        """The warm start's predictor sum is formed in the detection's pass."""
+        return self.par.solver.warm_start and self.detection and self.restart is None
+
+
+def index_sets(st: Step) -> None:
+    """Reads phase and the lists; writes ws.liquid, near_walls, liquid_w, beside_walls."""
+    s, ws, nl = st.s, st.ws, st.lists.nl
+    ws.liquid = np.flatnonzero(s.phase == LIQUID)
+    ws.near_walls = walls.near_walls(s.phase, nl.start, nl.nbr)
+    walls.liquid_weight(s.phase, ws.liquid_w)
+    walls.liquid_beside_walls(s.phase, nl.start, nl.nbr, ws.near_walls, ws.beside_walls, nl.wall_rows)
+    st.near = st.lists.at_start(s.x, cut=st.tension is not None or st.par.solver.warm_start)
+
+
+def free_surface(st: Step) -> None:
+    """Stage 0.  Reads x, m, rho, phase (and p with the fused predictor); writes ws.lam, normal,
+    grad_c, surface, band (and the predictor's ws.coef, grad_p; walls' p)."""
+    if not st.detection:
+        return
+    ws, par = st.ws, st.par
+    if st.fused:
+        pressure_correction.predictor_coefficients(st.F, st.near, ws.sets(), par.kernel, par.solver, ws.correction())
+    surface.detect(st.F, st.near, ws.liquid, par.kernel, par.rho0, ws.surface_fields(),
+                   coef=ws.coef if st.fused else None, grad_p=ws.grad_p)
+    surface.surface_band(st.s.x, st.s.phase, st.near, par.kernel, ws.surface, shifting.BAND_HOPS, ws.band)
+    if st.restart is not None:
+        pressure_correction.restart_near_surface(st.s.p, ws.liquid, ws.band, st.restart)
+
+
+def pressure_predictor(st: Step) -> None:
+    """Stage 1, the incremental projection's part: v -= dt grad P_old / rho.  Reads x, m, rho, p
+    (ws.grad_p where fused); writes v (and the walls' p)."""
+    if not st.par.solver.warm_start:
+        return
+    ws, par = st.ws, st.par
+    if st.fused:
+        pressure_correction.add_pressure_velocity(st.s.v, ws.liquid, ws.grad_p, st.dt)
+    else:
+        pressure_correction.pressure_predictor(st.F, st.near, ws.sets(), par.kernel, par.solver, ws.correction(),
+                                               st.dt, ws.grad_p)
+
+
+def surface_tension(st: Step) -> None:
+    """Stage 1, eq. (4): v += dt f_st / rho.  Reads x, rho, ws.surface, normal, grad_c, band;
+    writes v, ws.a_tension, p_floor."""
+    if st.tension is not None:
+        st.tension.accelerate(st.s, st.lists.nl, st.ws, st.par, st.dt, near=st.near)
+
+
+def inertial_move(st: Step) -> None:
+    """Stage 1: v* = v + dt g, r* = r + dt v*.  Reads and writes v, x."""
+    body_forces.inertial_move(st.s.x, st.s.v, st.s.phase, st.par.gravity, st.dt)
+
+
+def viscous_term(st: Step) -> None:
+    """Stage 2, eq. (2)'s 2nd term at r*.  Reads x, v, m, rho, mu; writes v, x, ws.vg, a_visc."""
+    ws, par = st.ws, st.par
+    st.moved = st.lists.moved(st.s.x)
+    viscosity.wall_ghost_velocity(st.F, st.moved, ws.sets(), par.kernel, ws.vg)
+    viscosity.apply_viscosity(st.F, st.moved, ws.liquid, par.kernel, par.viscous, st.dt, ws.a_visc, ws.vg, ws.q)
+    st.drift = st.dt * st.dt * pressure_correction.max_norm(ws.a_visc, ws.liquid)   # the viscous move
+
+
+def position_correction(st: Step) -> None:
+    """Stage 3, eq. (1)-(2): iterate until the density is uniform.  Reads x, m, rho, p, p_floor;
+    writes x, rho, p, ws.x_pred, the correction's scratch, ws.omega; then the wall guard."""
+    ws, par = st.ws, st.par
+    ws.x_pred[:] = st.s.x
+    sweeps, err, ok, omega, last, last_drift = pressure_correction.correct_positions(
+        st.F, st.lists.full, ws.sets(), par.kernel, par.solver, ws.correction(), st.dt, min(par.omega, ws.omega),
+        cut=st.moved, drift=st.drift)
+    st.lists.after_correction(last, last_drift)
+    ws.omega = omega * pressure_correction.OMEGA_RECOVER   # a lowered relaxation regrows step by step
+    st.info = StepInfo(sweeps, err, ok)
+    st.pushed = st.guard(st.s) if st.guard is not None else 0
+
+
+def velocity_update(st: Step) -> None:
+    """Stage 4: v = v** + (r_corrected - r**) / dt.  Reads x, ws.x_pred; writes v."""
+    _velocity_update(st.s.v, st.s.x, st.ws.x_pred, st.s.phase, st.dt)
+
+
+def particle_shifting(st: Step) -> None:
+    """Stage 5.  Reads x, m, rho, ws.band, normal; writes x, ws.shift."""
+    if st.par.shifting == "none":
+        return
+    shifting.apply(st.par.shifting, st.F, st.lists.corrected(st.pushed), st.par, st.ws)
+    if st.guard is not None:
+        st.guard(st.s)
+
+
+def heat_and_phase(st: Step) -> None:
+    """Stages 6-7: eq. (3) at the new positions, then T and phase from the enthalpy.  Reads x, m,
+    rho, T, k, cp; writes enthalpy, T, phase, k, cp (and v of what froze)."""
+    if st.heat is not None:
+        st.heat.advance(st.s, st.lists.nl, st.par, st.dt)
+
+
+# the step, stage by stage, in the order of the paper's method (module docstring)
+PIPELINE = (
+    ("index sets", index_sets),
+    ("free surface", free_surface),
+    ("pressure predictor", pressure_predictor),
+    ("surface tension", surface_tension),
+    ("inertial move", inertial_move),
+    ("viscous term", viscous_term),
+    ("position correction", position_correction),
+    ("velocity update", velocity_update),
+    ("shifting", particle_shifting),
+    ("heat and phase change", heat_and_phase),
+)
+
+
 def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=None, tension=None,
-            heat=None) -> StepInfo:
-    """Advance the state by one step of length dt (in place).
+            heat=None, timer=None) -> StepInfo:
+    """Advance the state by one step of length dt (in place): the stages of :data:`PIPELINE`.
 
     ``tension``: a :class:`physics.surface_tension.SurfaceTension`, or None for no surface tension.
     ``heat``: a :class:`physics.heat.HeatTransfer`, or None for no heat transfer.
-
     ``guard(state)``: optional non-penetration guard applied to the corrected positions before the
-    velocity update (walls push back particles that entered them); returns how many it moved."""
-    start, nbr = nl.start, nl.nbr
-    # the liquid particles and the walls next to them: the pair loops run over these index lists
-    ws.liquid = np.flatnonzero(s.phase == LIQUID)
-    ws.near_walls = walls.near_walls(s.phase, start, nbr)
-    walls.liquid_weight(s.phase, ws.liquid_w)
-    walls.liquid_beside_walls(s.phase, start, nbr, ws.near_walls, ws.beside_walls, nl.wall_rows)
-    # the lists carry the skin (at 2.3 h, a third of their entries lie beyond the support): the
-    # passes at the step's start positions run over them cut to the support (neighbors.trim_lists),
-    # where enough of them run to repay the cut: surface tension (with its curvature and net-force
-    # passes) or the pressure predictor on top of the detection (the dam break, detection and band
-    # only: 0.65 ms saved against 1.2 ms for the cut, measured with benchmarks/profile_step.py)
-    # (a hair over 2h, so that a pair on the support's edge is never lost to rounding)
-    near = nl.cut(s.x, 2.0 * (1.0 + 1e-9) * par.h, par.box) if (tension is not None or par.warm_start) else nl
-    # 0. free-surface particles, normals and the band below them (needed by surface tension and
-    #    shifting only; ws.band is computed BAND_HOPS supports deep, as shifting reads it); the
-    #    detection's pair pass also forms the pressure predictor's sum (stage 1) where both run
-    detection = tension is not None or par.shifting != "none"
-    # (the warm start's "interior" region: the pressure near the surface restarts from zero, so
-    # the predictor's sum waits for the band and runs as its own pass)
-    restart = pressure_correction.restart_depth(par.warm_start_region) if par.warm_start else None
-    fused = par.warm_start and detection and restart is None
-    if fused:
-        pressure_correction.predictor_coefficients(s.x, s.phase, ws.liquid_w, near.start, near.nbr, ws.liquid,
-                                                   ws.near_walls, par.h, par.sigma, par.box, par.rho0, par.gravity,
-                                                   s.rho, s.p, ws.dp, ws.err, ws.coef)
-    if detection:
-        surface.detect(s.x, s.m, s.rho, s.phase, near.start, near.nbr, par.h, par.sigma_g, par.box, par.rho0, ws.lam,
-                       ws.normal, ws.surface, idx=ws.liquid, grad_c=ws.grad_c,
-                       coef=ws.coef if fused else None, grad_p=ws.vec)
-        surface.surface_band(s.x, s.phase, near.start, near.nbr, par.h, par.box, ws.surface, shifting.BAND_HOPS, ws.band)
-    if restart is not None:
-        if not detection:
-            raise ValueError("the warm-start region needs the free-surface detection (surface tension or shifting)")
-        pressure_correction.restart_near_surface(s.p, ws.liquid, ws.band, restart)
-    # 1. external forces (and, incremental scheme, the previous step's pressure gradient), then the
-    #    inertial move
-    if par.warm_start:
-        if fused:
-            pressure_correction.add_pressure_velocity(s.v, ws.liquid, ws.vec, dt)
-        else:
-            pressure_correction.pressure_predictor(s.x, s.v, s.m, s.phase, ws.liquid_w, near.start, near.nbr,
-                                                   ws.liquid, ws.near_walls, par.h, par.sigma, par.sigma_g, par.box,
-                                                   par.rho0, par.gravity, s.rho, s.p, dt, ws.vec, ws.dp, ws.err,
-                                                   ws.coef)
-    if tension is not None:
-        tension.accelerate(s, nl, ws, par, dt, near=near)   # also sets ws.p_floor
-    body_forces.inertial_move(s.x, s.v, s.phase, par.gravity, dt)
-    # 2. viscous term, at the moved positions r*, over the lists cut there with the correction's
-    #    margin (it then starts from them: they still hold every pair within 2h after the small
-    #    viscous move)
-    moved = nl.cut(s.x, (2.0 + pressure_correction.TRIM_MARGIN) * par.h, par.box)
-    viscosity.wall_ghost_velocity(s.x, s.v, ws.liquid_w, moved.start, moved.nbr, ws.liquid, ws.near_walls, par.h,
-                                  par.sigma, par.box, ws.vg)
-    viscosity.apply_viscosity(s.x, s.v, s.m, s.rho, s.mu, moved.start, moved.nbr, ws.liquid, par.h, par.sigma_v,
-                              par.box, dt, ws.vec, ws.vg, ws.q, par.mcg, par.xi)
-    drift = dt * dt * pressure_correction.max_norm(ws.vec, ws.liquid)   # the viscous move (ws.vec: a_visc)
-    # 3. position correction until the density is uniform; P accumulates in s.p
-    ws.x_pred[:] = s.x
-    last = {}
-    sweeps, err, ok, omega = pressure_correction.correct_positions(
-        par.method, cut=moved, drift=drift, acceleration=par.acceleration, spectral_radius=par.spectral_radius,
-        prev=ws.dp_prev, lists_out=last, beside_walls=ws.beside_walls, x=s.x, m=s.m, phase=s.phase,
-        liquid_w=ws.liquid_w, start=start, nbr=nbr, idx=ws.liquid, widx=ws.near_walls, h=par.h,
-        sigma=par.sigma, sigma_g=par.sigma_g, box=par.box, rho0=par.rho0, g=par.gravity, rho=s.rho, p=s.p, dt=dt,
-        omega=min(par.omega, ws.omega), d_uniform=par.d_uniform,
-        tol=par.tol, max_iter=par.max_iter, warm_start=par.warm_start, dp=ws.dp, err=ws.err, work=ws.vec, p_floor=ws.p_floor,
-        coef=ws.coef, diag=ws.diag)
-    ws.omega = omega * pressure_correction.OMEGA_RECOVER   # a lowered relaxation regrows step by step
-    pushed = guard(s) if guard is not None else 0
-    # 4. velocity from the corrected positions
-    _velocity_update(s.v, s.x, ws.x_pred, s.phase, dt)
-    # 5. shifting keeps the distribution uniform, at the corrected positions: over the lists the
-    #    correction's last sweep ran over, which hold every pair within 2h there unless the guard
-    #    moved a particle (the same pairs as the whole lists, 73 % of the entries on the collided drop)
-    if par.shifting != "none":
-        fresh = pushed == 0 and 2.0 * last["drift"] < pressure_correction.TRIM_MARGIN * par.h
-        lists = NeighborList(last["start"], last["nbr"], moved.radius, nl.x_built) if fresh else nl
-        shifting.apply(par.shifting, s, lists, par, ws, dt)
-        if guard is not None:
-            guard(s)
-    # 6.-7. heat conduction, then temperatures and phases from the enthalpy
-    if heat is not None:
-        heat.advance(s, nl, par, dt)
-    return StepInfo(int(sweeps), float(err), bool(ok))
+    velocity update (walls push back particles that entered them); returns how many it moved.
+    ``timer``: a dict that receives each stage's wall time [s], added to what it holds."""
+    restart = pressure_correction.restart_depth(par.warm_start_region) if par.solver.warm_start else None
+    st = Step(s, par, ws, Lists(nl, par.kernel.h, par.kernel.box), dt, tension, heat, guard, restart)
+    if restart is not None and not st.detection:
+        raise ValueError("the warm-start region needs the free-surface detection (surface tension or shifting)")
+    if timer is None:
+        for _, stage in PIPELINE:
+            stage(st)
+    else:
+        for name, stage in PIPELINE:
+            t0 = time.perf_counter()
+            stage(st)
+            timer[name] = timer.get(name, 0.0) + time.perf_counter() - t0
+    return st.info

@@ -41,6 +41,7 @@ def prepared_surface(body: dict, dx: float, keep=None, move=None, fit_radius: fl
     """A Simulation of one body with surface particles, normals and curvatures computed (no step
     taken).  ``keep``/``move`` cut the body's particles and move them (e.g. an ellipsoid)."""
     from .physics import surface
+    from .records import fields, pairs
     from .physics.density import summation_density
     from .run import Simulation
 
@@ -58,10 +59,9 @@ def prepared_surface(body: dict, dx: float, keep=None, move=None, fit_radius: fl
         s.x[:] = move(s.x)
         sim.rebuild()
         s = sim.state
-        summation_density(s.x, s.m, s.phase, sim.nl.start, sim.nl.nbr, sim.par.h, sim.par.sigma, sim.par.box, s.rho)
+        summation_density(fields(s), pairs(sim.nl), sim.par.kernel)
     ws = sim.ws
-    surface.detect(s.x, s.m, s.rho, s.phase, sim.nl.start, sim.nl.nbr, sim.par.h, sim.par.sigma_g, sim.par.box,
-                   sim.par.rho0, ws.lam, ws.normal, ws.surface)
+    surface.detect(fields(s), pairs(sim.nl), None, sim.par.kernel, sim.par.rho0, ws.surface_fields())
     sim.tension.curvatures(s, ws, sim.par)
     return sim
 

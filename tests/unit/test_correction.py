@@ -5,20 +5,31 @@ import pytest
 
 from shizuku.config import CaseError, load_case
 from shizuku.physics import pressure_correction as pc
-from shizuku.physics.walls import near_walls
+from shizuku.physics.walls import liquid_beside_walls, liquid_weight, near_walls
+from shizuku.records import Fields, Sets, fields, pairs
 from shizuku.run import Simulation
 from shizuku.state import LIQUID, SOLID
 
 
-def _correct(sim, omega, **extra):
+def _sets(sim):
+    """The step's index sets (records.Sets) of the simulation's state and lists, in its workspace."""
+    s, nl, ws = sim.state, sim.nl, sim.ws
+    ws.liquid = np.flatnonzero(s.phase == LIQUID)
+    ws.near_walls = near_walls(s.phase, nl.start, nl.nbr)
+    liquid_weight(s.phase, ws.liquid_w)
+    liquid_beside_walls(s.phase, nl.start, nl.nbr, ws.near_walls, ws.beside_walls)
+    return ws.sets()
+
+
+def _correct(sim, omega, acceleration="none", spectral_radius=0.8, trim_margin=pc.TRIM_MARGIN):
+    """One position correction from P = 0 (dt = 1 ms, tolerance 1e-3, at most 300 sweeps):
+    (sweeps, max density error, converged, the relaxation reached)."""
     s, par, ws = sim.state, sim.par, sim.ws
-    return pc.correct_positions(
-        par.method, x=s.x, m=s.m, phase=s.phase, liquid_w=(s.phase == LIQUID).astype(float), start=sim.nl.start,
-        nbr=sim.nl.nbr,
-        idx=np.flatnonzero(s.phase == LIQUID), widx=near_walls(s.phase, sim.nl.start, sim.nl.nbr), h=par.h, sigma=par.sigma,
-        sigma_g=par.sigma_g, box=par.box, rho0=par.rho0, g=par.gravity, rho=s.rho, p=s.p, dt=1e-3, omega=omega,
-        d_uniform=par.d_uniform, tol=1e-3, max_iter=300, warm_start=False, dp=ws.dp, err=ws.err, work=ws.vec,
-        p_floor=ws.p_floor, coef=ws.coef, diag=ws.diag, **extra)
+    radius = spectral_radius if pc.ACCELERATIONS[acceleration] else 0.0
+    sv = par.solver._replace(tol=1e-3, max_iter=300, warm_start=False, radius=radius, trim_margin=trim_margin)
+    ws.p_floor[:] = 0.0
+    return pc.correct_positions(fields(s), pairs(sim.nl), _sets(sim), par.kernel, sv, ws.correction(), 1e-3,
+                                omega)[:4]
 
 
 def _jittered(cfg, amplitude):
@@ -91,11 +102,17 @@ def test_chebyshev_increments_against_the_formula():
     want_dp[idx] = d[idx]
     want_prev[idx] = d[idx]
     dp0, dp1, prev1 = dp.copy(), dp.copy(), prev.copy()
-    pc.chebyshev_increments(idx, dp, prev, p, floor, rho, 1000.0, 1.6)
+    F = Fields(np.zeros((n, 3)), np.zeros((n, 3)), np.ones(n), rho, p, np.zeros(n), np.zeros(n, np.int8))
+
+    def work(dp, prev):
+        z = np.zeros(n)
+        return pc.Scratch(dp, z, np.zeros((n, 3)), z, z, prev, floor, z)
+
+    pc.chebyshev_increments(F, idx, work(dp, prev), 1000.0, 1.6)
     assert np.allclose(dp, want_dp, rtol=1e-14, atol=1e-14) and np.allclose(prev, want_prev, rtol=1e-14, atol=1e-14)
     active = idx[~inactive[idx]]
     assert np.all(p[active] + dp[active] >= floor[active] - 1e-15)
-    pc.chebyshev_increments(idx, dp1, prev1, p, floor, rho, 1000.0, 1.0)
+    pc.chebyshev_increments(F, idx, work(dp1, prev1), 1000.0, 1.0)
     assert np.array_equal(dp1, dp0) and np.array_equal(prev1[idx], dp0[idx])
 
 
@@ -123,7 +140,6 @@ def test_rows_beside_walls_are_marked_and_the_others_skip_the_split_to_round_off
     lists (against a brute-force scan); the pass that forms the Jacobi diagonal then gives the
     same density and diagonal as with every row taking the liquid/wall split."""
     from shizuku import load_case
-    from shizuku.physics.walls import liquid_beside_walls, liquid_weight
 
     # benchmarks/compare.py's dam break at a coarser spacing: a 1 m column in the corner of a 4 x 1.5 x 3 m box
     sim = Simulation(load_case("dam-break", overrides={"numerics.dx": 0.1, "body.0.hi": [1.0, 1.0, 1.0],
@@ -154,10 +170,11 @@ def test_rows_beside_walls_are_marked_and_the_others_skip_the_split_to_round_off
     liquid_weight(s.phase, lw)
     out = {}
     for name, marks in (("marked", flag), ("all split", np.ones(s.n, np.bool_))):
-        rho, diag, dp, err = np.zeros(s.n), np.zeros(s.n), np.zeros(s.n), np.zeros(s.n)
-        pc.density_and_increment(s.x, s.m, lw, marks, nl.start, nl.nbr, liquid, par.h, par.sigma, par.sigma_g,
-                                 par.box, par.rho0, s.p.copy(), 1e-6, 0.5, True, par.d_uniform, ws.p_floor, rho, dp,
-                                 err, diag, True)
+        rho, diag = np.zeros(s.n), np.zeros(s.n)
+        F = fields(s)._replace(rho=rho, p=s.p.copy())
+        S = Sets(liquid, near_walls(s.phase, nl.start, nl.nbr), lw, marks)
+        scratch = ws.correction()._replace(diag=diag)
+        pc.density_and_increment(F, pairs(nl), S, par.kernel, par.solver, scratch, 1e-6, 0.5, True)
         out[name] = rho[liquid], diag[liquid]
     np.testing.assert_allclose(out["marked"][0], out["all split"][0], rtol=1e-13)
     np.testing.assert_allclose(out["marked"][1], out["all split"][1], rtol=1e-12)
@@ -259,11 +276,12 @@ def test_shift_vectors_against_brute_force_with_equal_and_unequal_masses():
             m[liquid[::3]] *= 1.5
         assert (pc.uniform_value(m) > 0.0) == (masses == "equal")
         out = np.zeros((s.n, 3))
-        pc.shift_vectors(x, m, nl.start, nl.nbr, liquid, par.h, par.sigma_g, par.box, dt2, coef, out)
+        F = fields(s)._replace(x=x, m=m)
+        pc.shift_vectors(F, pairs(nl), par.kernel, liquid, dt2, coef, out)
         for a in a_s:
             d = x[a] - x                       # every particle, no lists
             r = np.sqrt(np.einsum("ij,ij->i", d, d))
             near = (r < 2.0 * par.h) & (np.arange(s.n) != a)
-            f = np.array([dw_over_r(ri, par.h, par.sigma_g) for ri in r[near]])
+            f = np.array([dw_over_r(ri, par.h, par.kernel.sigma_g) for ri in r[near]])
             ref = -dt2 * ((m[near] * (coef[a] + coef[near]) * f)[:, None] * d[near]).sum(axis=0)
             np.testing.assert_allclose(out[a], ref, rtol=1e-10, atol=1e-12 * np.abs(ref).max())

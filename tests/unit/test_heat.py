@@ -9,6 +9,7 @@ import pytest
 from shizuku import analysis
 from shizuku.kernels import lattice_moments, sigma3d
 from shizuku.physics import heat, phase_change
+from shizuku.records import Fields, Kernel, Pairs, fields, pairs
 from shizuku.run import Simulation
 from shizuku.state import LIQUID, SOLID, WALL
 
@@ -72,10 +73,10 @@ def test_enthalpy_rate_matches_brute_force_and_conserves(periodic_cube, form):
     s = sim.state
     out = np.zeros(s.n)
     wf = np.zeros(s.n, np.int8)
-    heat.enthalpy_rate(s.x, s.m, s.rho, s.T, s.k, s.cp, s.phase, wf, sim.nl.start, sim.nl.nbr,
-                       np.flatnonzero(s.phase != WALL), par.h, par.sigma_v, par.box, par.rho0, form == "harmonic", out)
+    heat.enthalpy_rate(fields(s), heat.Thermal(s.T, s.k, s.cp, wf), pairs(sim.nl), np.flatnonzero(s.phase != WALL),
+                       par.kernel, par.rho0, form == "harmonic", out)
     sel = np.arange(0, s.n, 97)
-    ref = _brute_rate(s, par.h, par.sigma_v, par.box, par.rho0, form, wf, s.T, sel)
+    ref = _brute_rate(s, par.h, par.kernel.sigma_v, par.box, par.rho0, form, wf, s.T, sel)
     assert np.allclose(out[sel], ref[sel], rtol=1e-10, atol=1e-12 * np.abs(ref).max())
     total = np.sum(s.m * out)
     assert abs(total) < 1e-12 * np.sum(s.m * np.abs(out))
@@ -89,8 +90,8 @@ def test_laplacian_of_quadratic_on_full_lattice(periodic_cube):
     x0 = 0.006
     s.T[:] = (s.x[:, 0] - x0) ** 2 * 1e6        # degC, curvature 2e6 K/m^2
     out = np.zeros(s.n)
-    heat.enthalpy_rate(s.x, s.m, s.rho, s.T, s.k, s.cp, s.phase, np.zeros(s.n, np.int8), sim.nl.start, sim.nl.nbr,
-                       np.flatnonzero(s.phase != WALL), par.h, par.sigma_v, par.box, par.rho0, False, out)
+    heat.enthalpy_rate(fields(s), heat.Thermal(s.T, s.k, s.cp, np.zeros(s.n, np.int8)), pairs(sim.nl),
+                       np.flatnonzero(s.phase != WALL), par.kernel, par.rho0, False, out)
     alpha = sim.cfg.fluid.conductivity / (1000.0 * sim.cfg.fluid.specific_heat)
     inner = np.abs(s.x[:, 0] - x0) < 0.003
     dTdt = out[inner] / s.cp[inner]
@@ -111,7 +112,9 @@ def test_ghost_temperature_mirrors_about_wall():
     nbr = np.array([b for q in sets for b in sorted(q)], np.int32)
     out = np.zeros(3)
     sigma = sigma3d(h) / lattice_moments(1.2)[0]
-    heat.ghost_temperature(x, T, phase, np.array([1, 0, 0], np.int8), start, nbr, h, sigma, np.zeros(3), out)
+    F = Fields(x, np.zeros((3, 3)), np.ones(3), np.ones(3), np.zeros(3), np.zeros(3), phase)
+    heat.ghost_temperature(F, T, np.array([1, 0, 0], np.int8), Pairs(start, nbr), Kernel(h, sigma, sigma, sigma, np.zeros(3)),
+                           out)
     assert out[0] == pytest.approx(2 * 10.0 - 80.0)
     assert out[1] == 80.0
     assert out[2] == 10.0    # adiabatic: untouched

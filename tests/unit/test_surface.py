@@ -6,6 +6,7 @@ import pytest
 
 from shizuku.config import config_from_tree
 from shizuku.physics import surface
+from shizuku.records import Sets, fields, pairs
 from shizuku.run import Simulation
 from shizuku.state import LIQUID
 
@@ -19,7 +20,8 @@ def _sim(tree):
 
 
 def _detect(sim):
-    return surface.detect_state(sim.state, sim.nl, sim.par)
+    out = surface.detect_state(sim.state, sim.nl, sim.par)
+    return out.lam, out.normal, out.surface
 
 
 def _slab_on_wall(dx):
@@ -87,7 +89,7 @@ def test_surface_band_counts_supports():
     sim = _sim({"numerics": {"dx": dx}, "body": [{"shape": "sphere", "center": [0, 0, 0], "radius": R}]})
     lam, normal, surf = _detect(sim)
     band = np.empty(sim.state.n, np.int8)
-    surface.surface_band(sim.state.x, sim.state.phase, sim.nl.start, sim.nl.nbr, sim.par.h, sim.par.box, surf, 2, band)
+    surface.surface_band(sim.state.x, sim.state.phase, pairs(sim.nl), sim.par.kernel, surf, 2, band)
     r = np.linalg.norm(sim.state.x, axis=1)
     assert (band[surf == 1] == 0).all()
     assert (band[r < R - 6 * sim.par.h] == surface.FAR).all()
@@ -115,23 +117,30 @@ def test_fused_predictor_sum_equals_the_predictors_own_pass():
     walls = near_walls(s.phase, nl.start, nl.nbr)
     g = np.array([0.0, 0.0, -9.81])
     dt = 1e-4
-    args = (s.x, s.phase, lw, nl.start, nl.nbr, liq, walls, par.h, par.sigma, par.box, par.rho0, g)
+    S = Sets(liq, walls, lw, np.zeros(n, np.bool_))
+    sv = par.solver._replace(g=g)
+
+    def scratch():
+        z = np.zeros
+        return pc.Scratch(z(n), z(n), z((n, 3)), z(n), z(n), z(n), z(n), z(n))
+
+    def out():
+        return surface.SurfaceFields(np.empty(n), np.empty((n, 3)), np.zeros((n, 3)), np.empty(n, np.int8))
+
     # the predictor's own pass
     v1, p1 = s.v.copy(), s.p.copy()
-    pc.pressure_predictor(s.x, v1, s.m, s.phase, lw, nl.start, nl.nbr, liq, walls, par.h, par.sigma, par.sigma_g,
-                          par.box, par.rho0, g, s.rho, p1, dt, np.zeros((n, 3)), np.zeros(n), np.zeros(n), np.zeros(n))
+    pc.pressure_predictor(fields(s)._replace(v=v1, p=p1), pairs(nl), S, par.kernel, sv, scratch(), dt, np.zeros((n, 3)))
     # the detection alone
-    out0 = (np.empty(n), np.empty((n, 3)), np.empty(n, np.int8))
-    gc0 = np.zeros((n, 3))
-    surface.detect(s.x, s.m, s.rho, s.phase, nl.start, nl.nbr, par.h, par.sigma_g, par.box, par.rho0, *out0, idx=liq,
-                   grad_c=gc0)
+    out0 = out()
+    surface.detect(fields(s), pairs(nl), liq, par.kernel, par.rho0, out0)
+    gc0 = out0.grad_c
     # fused
-    v2, p2, coef, grad_p = s.v.copy(), s.p.copy(), np.zeros(n), np.zeros((n, 3))
-    pc.predictor_coefficients(*args, s.rho, p2, np.zeros(n), np.zeros(n), coef)
-    out1 = (np.empty(n), np.empty((n, 3)), np.empty(n, np.int8))
-    gc1 = np.zeros((n, 3))
-    surface.detect(s.x, s.m, s.rho, s.phase, nl.start, nl.nbr, par.h, par.sigma_g, par.box, par.rho0, *out1, idx=liq,
-                   grad_c=gc1, coef=coef, grad_p=grad_p)
+    v2, p2, grad_p = s.v.copy(), s.p.copy(), np.zeros((n, 3))
+    work = scratch()
+    pc.predictor_coefficients(fields(s)._replace(p=p2), pairs(nl), S, par.kernel, sv, work)
+    out1 = out()
+    surface.detect(fields(s), pairs(nl), liq, par.kernel, par.rho0, out1, coef=work.coef, grad_p=grad_p)
+    gc1 = out1.grad_c
     pc.add_pressure_velocity(v2, liq, grad_p, dt)
     dv1, dv2 = v1 - s.v, v2 - s.v
     assert np.abs(dv1[liq]).max() > 1e-3                         # the pressure gradient moves the liquid

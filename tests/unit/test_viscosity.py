@@ -5,6 +5,7 @@ import pytest
 
 from shizuku.kernels import mcg_moment
 from shizuku.physics import viscosity
+from shizuku.records import fields, pairs
 from shizuku.run import Simulation
 from shizuku.state import LIQUID
 
@@ -18,8 +19,9 @@ def accel(sim, v, form, morris_part=0.0):
     liq = np.flatnonzero(s.phase == LIQUID)
     vg = np.zeros_like(v)
     vg[liq] = v[liq]     # the neighbours' velocities, as wall_ghost_velocity leaves them (no walls here)
-    viscosity.apply_viscosity(x, vv, s.m, s.rho, s.mu, nl.start, nl.nbr, liq, par.h, par.sigma_v, par.box, 1.0,
-                              np.zeros_like(v), vg, np.zeros(len(v)), viscosity.mcg_weight(form, morris_part), par.xi)
+    F = fields(s)._replace(x=x, v=vv)
+    visc = viscosity.Viscous(viscosity.mcg_weight(form, morris_part), par.viscous.xi)
+    viscosity.apply_viscosity(F, pairs(nl), liq, par.kernel, visc, 1.0, np.zeros_like(v), vg, np.zeros(len(v)))
     return vv - v
 
 
@@ -91,7 +93,7 @@ def test_monaghan_form_matches_brute_force_on_disordered_particles(cube):
     s = sim.state
     v = rng.normal(0.0, 1e-3, s.x.shape)
     a = accel(sim, v, "monaghan")
-    h, xi = par.h, par.xi
+    h, xi = par.h, par.viscous.xi
     for i in rng.choice(s.n, 5, replace=False):
         ref = np.zeros(3)
         for b in range(s.n):
@@ -103,7 +105,7 @@ def test_monaghan_form_matches_brute_force_on_disordered_particles(cube):
             if r >= 2 * h:
                 continue
             q = r / h
-            f = par.sigma_v * ((-3 + 2.25 * q) / h ** 2 if q < 1 else -0.75 * (2 - q) ** 2 / (h * r))
+            f = par.kernel.sigma_v * ((-3 + 2.25 * q) / h ** 2 if q < 1 else -0.75 * (2 - q) ** 2 / (h * r))
             ref += (xi * s.m[b] * (s.mu[i] + s.mu[b]) * f * np.dot(v[i] - v[b], d)
                     / (s.rho[i] * s.rho[b] * (r * r + 0.01 * h * h))) * d
         assert np.allclose(a[i], ref, rtol=1e-9, atol=1e-15)

@@ -7,6 +7,7 @@ import pytest
 
 from shizuku import analysis, geometry
 from shizuku.physics import wetting
+from shizuku.records import fields, pairs
 
 DX = 1.0e-4
 
@@ -72,8 +73,7 @@ def contact_line_on_cap(theta_cap: float, theta_e: float):
     sim = Simulation(cfg, None)
     sim.initialise()
     s, ws, par = sim.state, sim.ws, sim.par
-    surface.detect(s.x, s.m, s.rho, s.phase, sim.nl.start, sim.nl.nbr, par.h, par.sigma_g, par.box, par.rho0,
-                   ws.lam, ws.normal, ws.surface)
+    surface.detect(fields(s), pairs(sim.nl), None, par.kernel, par.rho0, ws.surface_fields())
     sim.tension.curvatures(s, ws, par)
     acc = np.zeros((s.n, 3))
     is_surf = (ws.surface != 0) & (s.phase == 0)

@@ -37,9 +37,15 @@ def neighbour_volumes(m, rho, phase, rho0):
 
 
 @njit(inline="always", fastmath=True, cache=True)
-def density_at(x, m, start, nbr, h, sigma, box, a):
-    """rho_a = m_a W(0) + sum_b m_b W_ab over a's neighbour list (eq. 1).  No test of the distance:
-    W is 0 beyond the support by itself (kernels.w), so list entries past it add 0."""
+def density_at(x, m, P, K, a):
+    """rho_a = m_a W(0) + sum_b m_b W_ab over a's neighbour list in ``P`` (records.Pairs; kernel
+    constants ``K``, records.Kernel) (eq. 1).  No test of the distance: W is 0 beyond the support
+    by itself (kernels.w), so list entries past it add 0."""
+    start = P.start   # (locals: records.py)
+    nbr = P.nbr
+    h = K.h
+    sigma = K.sigma
+    box = K.box
     s = density_pair(m[a], 0.0, h, sigma)
     for k in range(start[a], start[a + 1]):
         b = nbr[k]
@@ -49,10 +55,14 @@ def density_at(x, m, start, nbr, h, sigma, box, a):
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def summation_density(x, m, phase, start, nbr, h, sigma, box, rho):
-    """rho_a = m_a W(0) + sum_b m_b W_ab for every liquid particle (eq. 1); others keep rho."""
-    n = x.shape[0]
-    for a in prange(n):
+def summation_density(F, P, K):
+    """F.rho_a = m_a W(0) + sum_b m_b W_ab for every liquid particle (eq. 1; records.Fields,
+    Pairs, Kernel); others keep their rho."""
+    x = F.x   # (locals: records.py)
+    m = F.m
+    rho = F.rho
+    phase = F.phase
+    for a in prange(x.shape[0]):
         if phase[a] != LIQUID:
             continue
-        rho[a] = density_at(x, m, start, nbr, h, sigma, box, a)
+        rho[a] = density_at(x, m, P, K, a)

@@ -35,10 +35,13 @@ particles hold no enthalpy of their own.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit, prange
 
 from ..kernels import dw_over_r, pair_vector, w
+from ..records import fields, pairs
 from ..state import LIQUID, WALL
 from . import phase_change
 from .density import neighbour_density
@@ -64,10 +67,36 @@ def heat_pair(m_b, rho_a, rho_b, k_ab, r2, f, h):
     return m_b * k_ab * f * r2 / (rho_a * rho_b * (r2 + 0.01 * h * h))
 
 
+class Thermal(NamedTuple):
+    """The per-particle thermal arrays of the conduction pass."""
+
+    T: np.ndarray           # (N,) temperature [degC], walls' ghost values (:func:`ghost_temperature`)
+    k: np.ndarray           # (N,) thermal conductivity [W/(m K)]
+    cp: np.ndarray          # (N,) specific heat [J/(kg K)]
+    wall_fixed: np.ndarray  # (N,) int8: 1 where a wall particle holds its temperature, 0 adiabatic
+
+
+class Conductors(NamedTuple):
+    """The per-particle parts of a pair's conduction terms (:func:`conductors`), formed once so
+    that the pair loop reads floats instead of testing phases and dividing."""
+
+    rho_n: np.ndarray      # (N,) the density each particle counts with as a neighbour [kg/m^3]
+    cap: np.ndarray        # (N,) rho C [J/(m^3 K)]
+    dif: np.ndarray        # (N,) K / (rho C) [m^2/s]
+    conducts: np.ndarray   # (N,) 0.0 for an adiabatic wall particle, else 1.0
+
+
 @njit(parallel=True, fastmath=True, cache=True)
-def ghost_temperature(x, T, phase, wall_fixed, start, nbr, h, sigma, box, out):
+def ghost_temperature(F, T, wall_fixed, P, K, out):
     """out = T for liquid and solid; T_g = 2 T_s - Shepard average of the material's T for
     fixed-temperature wall particles (T_s where no material is near)."""
+    x = F.x   # (locals: records.py)
+    phase = F.phase
+    start = P.start
+    nbr = P.nbr
+    h = K.h
+    sigma = K.sigma
+    box = K.box
     r2max = 4.0 * h * h
     for a in prange(x.shape[0]):
         out[a] = T[a]
@@ -91,10 +120,21 @@ def ghost_temperature(x, T, phase, wall_fixed, start, nbr, h, sigma, box, out):
 
 
 @njit(inline="always", fastmath=True, cache=True)
-def enthalpy_row(x, m, T, k, rho_n, cap, dif, conducts, start, nbr, a, h, sigma_v, box, harmonic):
-    """dh_a/dt of eq. (3) over a's list (:func:`enthalpy_rate`, whose per-particle arrays it reads);
-    ``harmonic``: the pair conductance :func:`conductance_harmonic`, else :func:`conductance_paper`
-    (a constant at each call, so that the compiled loop keeps one variant)."""
+def enthalpy_row(x, m, th, C, P, K, a, harmonic):
+    """dh_a/dt of eq. (3) over a's list (:func:`enthalpy_rate`; ``th``: :class:`Thermal`, ``C``:
+    :class:`Conductors`); ``harmonic``: the pair conductance :func:`conductance_harmonic`, else
+    :func:`conductance_paper` (a constant in each compiled loop)."""
+    T = th.T   # (locals: records.py)
+    k = th.k
+    rho_n = C.rho_n
+    cap = C.cap
+    dif = C.dif
+    conducts = C.conducts
+    start = P.start
+    nbr = P.nbr
+    h = K.h
+    sigma_v = K.sigma_v
+    box = K.box
     rho_a = rho_n[a]
     ka = k[a]
     ta = T[a]
@@ -114,19 +154,18 @@ def enthalpy_row(x, m, T, k, rho_n, cap, dif, conducts, start, nbr, a, h, sigma_
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def enthalpy_rate(x, m, rho, T, k, cp, phase, wall_fixed, start, nbr, idx, h, sigma_v, box, rho0, harmonic, out):
-    """out_a = dh_a/dt [W/kg] for the liquid and solid particles ``idx`` (0 for walls).
-
-    ``T``: temperatures with the walls' ghost values (:func:`ghost_temperature`);
-    ``wall_fixed[b]``: 1 where wall particle b holds a fixed temperature, 0 where it is adiabatic.
-    The per-particle parts of a pair's terms (density, rho C, K / (rho C), whether it conducts)
-    are formed once, so that the pair loop reads floats instead of testing phases and dividing
-    (measured on the film at t = 0.25 s: 12.3 ms per step before, 9.3 with only the tests gone)."""
-    n = x.shape[0]
-    rho_n = np.empty(n)     # the density each particle counts with as a neighbour
-    cap = np.empty(n)       # rho C [J/(m^3 K)]
-    dif = np.empty(n)       # K / (rho C) [m^2/s]
-    conducts = np.empty(n)  # 0.0 for an adiabatic wall particle, else 1.0
+def conductors(F, th, rho0, out):
+    """The :class:`Conductors` of every particle, and dh/dt = 0 in ``out`` for the walls."""
+    rho = F.rho   # (locals: records.py)
+    phase = F.phase
+    cp = th.cp
+    k = th.k
+    wall_fixed = th.wall_fixed
+    n = rho.shape[0]
+    rho_n = np.empty(n)
+    cap = np.empty(n)
+    dif = np.empty(n)
+    conducts = np.empty(n)
     for a in prange(n):
         rho_n[a] = neighbour_density(rho, phase, a, rho0)
         cap[a] = rho_n[a] * cp[a]
@@ -134,16 +173,37 @@ def enthalpy_rate(x, m, rho, T, k, cp, phase, wall_fixed, start, nbr, idx, h, si
         conducts[a] = 0.0 if (phase[a] == WALL and wall_fixed[a] == 0) else 1.0
         if phase[a] == WALL:
             out[a] = 0.0
-    # (two loops over the inlined row with ``harmonic`` a constant: tested per pair, the run-time
-    # flag kept LLVM from vectorising the loop, as in surface.renormalisation)
+    return Conductors(rho_n, cap, dif, conducts)
+
+
+def _rate_pass(harmonic: bool):
+    """The parallel row loop of :func:`enthalpy_rate` for one pair conductance (one compiled loop
+    each: a run-time choice tested per pair keeps LLVM from vectorising the loop)."""
+
+    @njit(parallel=True, fastmath=True, cache=True)
+    def run(F, th, C, P, idx, K, out):
+        x = F.x   # (locals: records.py)
+        m = F.m
+        for i in prange(idx.shape[0]):
+            out[idx[i]] = enthalpy_row(x, m, th, C, P, K, idx[i], harmonic)
+
+    return run
+
+
+_rate_paper = _rate_pass(False)
+_rate_harmonic = _rate_pass(True)
+
+
+@njit(cache=True)
+def enthalpy_rate(F, th, P, idx, K, rho0, harmonic, out):
+    """out_a = dh_a/dt [W/kg] for the liquid and solid particles ``idx`` (0 for walls), over the
+    pairs ``P`` (records.Fields, Pairs, Kernel; ``th``: :class:`Thermal`, its T with the walls'
+    ghost values)."""
+    C = conductors(F, th, rho0, out)
     if harmonic:
-        for i in prange(idx.shape[0]):
-            out[idx[i]] = enthalpy_row(x, m, T, k, rho_n, cap, dif, conducts, start, nbr, idx[i], h, sigma_v, box,
-                                       True)
+        _rate_harmonic(F, th, C, P, idx, K, out)
     else:
-        for i in prange(idx.shape[0]):
-            out[idx[i]] = enthalpy_row(x, m, T, k, rho_n, cap, dif, conducts, start, nbr, idx[i], h, sigma_v, box,
-                                       False)
+        _rate_paper(F, th, C, P, idx, K, out)
 
 
 @njit(parallel=True, fastmath=True, cache=True)
@@ -164,9 +224,11 @@ def conduct(form: str, s, nl, par, wall_fixed: np.ndarray, dt: float, work: np.n
         harmonic = FORMS[form]
     except KeyError:
         raise ValueError(f"unknown heat-conduction form {form!r}; known: {sorted(FORMS)}") from None
-    ghost_temperature(s.x, s.T, s.phase, wall_fixed, nl.start, nl.nbr, par.h, par.sigma, par.box, t_ghost)
-    enthalpy_rate(s.x, s.m, s.rho, t_ghost, s.k, s.cp, s.phase, wall_fixed, nl.start, nl.nbr,
-                  np.flatnonzero(s.phase != WALL), par.h, par.sigma_v, par.box, par.rho0, harmonic, work)
+    F = fields(s)
+    P = pairs(nl)
+    ghost_temperature(F, s.T, wall_fixed, P, par.kernel, t_ghost)
+    enthalpy_rate(F, Thermal(t_ghost, s.k, s.cp, wall_fixed), P, np.flatnonzero(s.phase != WALL), par.kernel,
+                  par.rho0, harmonic, work)
     integrate(s.enthalpy, work, s.phase, dt)
 
 

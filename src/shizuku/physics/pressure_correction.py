@@ -73,14 +73,45 @@ motion grow from 5 s on (aspect 1.066 at 10 s), as the cold start does: no built
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit, prange
 
 from ..kernels import dw_over_r, pair_vector, w
 from ..neighbors import trim_lists
+from ..records import Pairs
 from ..state import LIQUID
 from .density import density_at, neighbour_density
 from .walls import extrapolate_from_liquid, liquid_beside_walls
+
+
+class Solver(NamedTuple):
+    """The position correction's settings for a run (built by :func:`solver_settings`)."""
+
+    rho0: float              # rest density [kg/m^3]
+    g: np.ndarray            # (3,) gravity [m/s^2] (the walls' extrapolated pressure)
+    tol: float               # max |rho - rho0| / rho0 to converge
+    max_iter: int            # sweeps per step at most
+    particle_diagonal: bool  # D per particle (METHODS)
+    d_uniform: float         # D of a full lattice at rest (:func:`lattice_diagonal`)
+    warm_start: bool         # increments add to the previous step's P
+    radius: float            # spectral radius the Chebyshev weights assume (0: plain Jacobi)
+    diag_move: float         # the diagonal is formed again after this many h of movement
+    trim_margin: float       # the sweeps run over lists cut to (2 + trim_margin) h
+
+
+class Scratch(NamedTuple):
+    """The correction's per-particle arrays, one meaning each (step.Workspace holds them)."""
+
+    dp: np.ndarray       # (N,) pressure increment of the sweep [Pa]
+    err: np.ndarray      # (N,) |rho - rho0| / rho0 where compressed or pressurised, else 0
+    disp: np.ndarray     # (N, 3) displacement of the sweep [m]
+    coef: np.ndarray     # (N,) dp / rho^2 (or P / rho^2 in the predictor) [m^6/(kg s^2)]
+    diag: np.ndarray     # (N,) Jacobi diagonal D of the step
+    prev: np.ndarray     # (N,) the previous sweep's increments (Chebyshev acceleration)
+    p_floor: np.ndarray  # (N,) lower bound of P [Pa] (0, or gamma kappa < 0 below a concave surface)
+    p_wall: np.ndarray   # (N,) the predictor's extrapolated wall pressure [Pa]
 
 
 @njit(inline="always", fastmath=True, cache=True)
@@ -91,17 +122,21 @@ def pressure_coefficient(dp, rho):
 
 
 @njit(inline="always", fastmath=True, cache=True)
-def density_row(x, m, liquid_w, start, nbr, h, sigma, sigma_g, box, a, inv_rho0_2, all_liquid):
+def density_row(x, m, P, K, liquid_w, a, inv_rho0_2, all_liquid):
     """Summation density rho_a (eq. 1) and the diagonal D_a of the linearised density response
     (module docstring) of liquid particle a, in one neighbour loop.  For D_a, wall neighbours are
     taken to carry dp_a (their extrapolated increment is dominated by the nearest liquid).
     ``liquid_w`` (walls.liquid_weight) splits m_b into its liquid and wall shares without a
-    branch on the neighbour's phase, and no test of the distance: W and its gradient are 0
-    beyond the support by themselves (kernels.w; measured on the dam break's lists cut to 2h,
-    2 threads: 1.168 -> 1.007 ms a pass).  ``all_liquid`` (a constant at each call, so that the
-    compiled loop keeps one variant): every neighbour of a is liquid (walls.liquid_beside_walls
-    is False for it), so the split is skipped: neither ``liquid_w`` is read nor the wall sums
-    formed, the same D to round-off."""
+    branch on the neighbour's phase, and the distance is not tested: W and its gradient are 0
+    beyond the support by themselves (kernels.w).  ``all_liquid`` (a constant at each call, so
+    that the compiled loop keeps one variant): every neighbour of a is liquid, so neither
+    ``liquid_w`` is read nor the wall sums formed (the same D to round-off)."""
+    start = P.start   # (locals: records.py)
+    nbr = P.nbr
+    h = K.h
+    sigma = K.sigma
+    sigma_g = K.sigma_g
+    box = K.box
     rho_a = m[a] * w(0.0, h, sigma)
     gx = 0.0   # sum_b m_b grad W_ab, all neighbours
     gy = 0.0
@@ -153,52 +188,68 @@ def inactive(excess, p_a, floor):
     return excess <= 0.0 and p_a <= floor
 
 
+@njit(inline="always", fastmath=True, cache=True)
+def jacobi_increment(excess, p_a, floor, omega, dt2, d):
+    """The relaxed Jacobi increment dp_a = omega (rho_a - rho0) / (dt^2 D_a) (module docstring),
+    kept at P_a + dp_a >= floor: no attraction from a truncated support."""
+    inc = omega * excess / (dt2 * d) if d > 0.0 else 0.0
+    if p_a + inc < floor:
+        inc = floor - p_a
+    return inc
+
+
 @njit(parallel=True, fastmath=True, cache=True)
-def density_and_increment(x, m, liquid_w, beside_walls, start, nbr, idx, h, sigma, sigma_g, box, rho0, p, dt2,
-                          omega, particle_diagonal, d_uniform, p_floor, rho, dp, err, diag, fresh):
+def density_and_increment(F, P, S, K, sv, ws, dt2, omega, fresh):
     """Fused pass: summation density (eq. 1), convergence measure and Jacobi pressure increment
-    of the liquid particles ``idx``.
+    of the liquid particles ``S.liquid`` (records.Fields, Pairs, Sets, Kernel; ``sv``:
+    :class:`Solver`, ``ws``: :class:`Scratch`).
 
     With ``fresh`` the per-particle diagonal D_a is formed in the same neighbour loop and kept
-    in ``diag``; otherwise the kept one is used and the loop sums the density alone (the first
-    sweep of a step forms it: within the iteration the particles move by a small fraction of
-    dx, and D only scales the increment, so the fixed point rho = rho0 is unchanged).  The rows
-    of the particles not ``beside_walls`` (walls.liquid_beside_walls) skip the liquid/wall split
-    of :func:`density_row`: on the dam break's state (compare.py, 2168 of 8000 beside a wall) the
-    pass that forms D took 1.388 against 1.539 ms (2 threads, best of 5 x 20), 0.63 against 0.57
-    of benchmarks/pair_ceiling.py's ceiling loop.
-    err_a = |rho_a - rho0| / rho0 where the particle is compressed or pressurised, else 0.
-    ``sigma`` normalises W, ``sigma_g`` its gradient (kernels.lattice_moments).  The pass runs
-    over an index list, not over all particles skipping the walls, so that the threads share
-    the work even where the liquid is a small, contiguous part of a large wall set."""
+    in ``ws.diag``; otherwise the kept one is used and the loop sums the density alone (within
+    the iteration the particles move by a small fraction of dx, and D only scales the
+    increment, so the fixed point rho = rho0 is unchanged).  The rows of the particles not
+    ``S.beside_walls`` skip the liquid/wall split of :func:`density_row`.
+    err_a = |rho_a - rho0| / rho0 where the particle is compressed or pressurised, else 0.  The
+    pass runs over an index list, not over all particles skipping the walls, so that the threads
+    share the work even where the liquid is a small, contiguous part of a large wall set."""
+    rho0 = sv.rho0
+    particle_diagonal = sv.particle_diagonal
+    d_uniform = sv.d_uniform
     inv_rho0_2 = 1.0 / (rho0 * rho0)
+    x = F.x   # (locals: records.py)
+    m = F.m
+    rho = F.rho
+    p = F.p
+    idx = S.liquid
+    liquid_w = S.liquid_w
+    beside_walls = S.beside_walls
+    diag = ws.diag
+    err = ws.err
+    dp = ws.dp
+    p_floor = ws.p_floor
     for i in prange(idx.shape[0]):
         a = idx[i]
         if not particle_diagonal:
-            rho_a = density_at(x, m, start, nbr, h, sigma, box, a)
+            rho_a = density_at(x, m, P, K, a)
             d = d_uniform
         elif fresh:
             if beside_walls[a]:
-                rho_a, d = density_row(x, m, liquid_w, start, nbr, h, sigma, sigma_g, box, a, inv_rho0_2, False)
+                rho_a, d = density_row(x, m, P, K, liquid_w, a, inv_rho0_2, False)
             else:
-                rho_a, d = density_row(x, m, liquid_w, start, nbr, h, sigma, sigma_g, box, a, inv_rho0_2, True)
+                rho_a, d = density_row(x, m, P, K, liquid_w, a, inv_rho0_2, True)
             diag[a] = d
         else:
-            rho_a = density_at(x, m, start, nbr, h, sigma, box, a)
+            rho_a = density_at(x, m, P, K, a)
             d = diag[a]
         rho[a] = rho_a
         excess = rho_a - rho0
-        e = excess / rho0
         floor = p_floor[a]
         if inactive(excess, p[a], floor):
             err[a] = 0.0
             dp[a] = 0.0
             continue
-        err[a] = abs(e)
-        inc = omega * excess / (dt2 * d) if d > 0.0 else 0.0
-        if p[a] + inc < floor:   # P >= floor (0 but where tension is allowed): no attraction from a truncated support
-            inc = floor - p[a]
-        dp[a] = inc
+        err[a] = abs(excess / rho0)
+        dp[a] = jacobi_increment(excess, p[a], floor, omega, dt2, d)
 
 
 @njit(cache=True)
@@ -216,10 +267,15 @@ def uniform_value(m):
 
 
 @njit(inline="always", fastmath=True, cache=True)
-def shift_sum(x, m, start, nbr, a, h, sigma_g, box, coef, equal_masses):
+def shift_sum(x, m, P, K, a, coef, equal_masses):
     """sum_b m_b (c_a + c_b) (dW/dr)/r (x_a - x_b) over the row of a (:func:`shift_vectors`);
-    ``equal_masses`` (a constant at each call, so that the compiled loop keeps one variant):
-    the sum without m_b, which the caller multiplies by the common mass."""
+    ``equal_masses`` (a constant in each compiled loop): the sum without m_b, which the caller
+    multiplies by the common mass."""
+    start = P.start   # (locals: records.py)
+    nbr = P.nbr
+    h = K.h
+    sigma_g = K.sigma_g
+    box = K.box
     sx = 0.0
     sy = 0.0
     sz = 0.0
@@ -235,40 +291,54 @@ def shift_sum(x, m, start, nbr, a, h, sigma_g, box, coef, equal_masses):
     return sx, sy, sz
 
 
-@njit(parallel=True, fastmath=True, cache=True)
-def shift_vectors(x, m, start, nbr, idx, h, sigma_g, box, dt2, coef, out):
-    """out_a = -dt^2 sum_b m_b (c_a + c_b) grad_a W_ab  for the liquid particles ``idx``, with
-    c = dp / rho^2 per particle (:func:`shift_coefficients`): the eq. (2) pressure-gradient term,
-    1st term, with the pair factor (dp_a/rho_a^2 + dp_b/rho_b^2) (:func:`pressure_coefficient`).
-    (No test of the distance: the gradient is 0 beyond the support, kernels.dw_over_r.)
-    Where every particle has the same mass (:func:`uniform_value`; every case built by
-    geometry.build_state) the loop does not gather m_b but multiplies the row's sum by it: on
-    the dam break's lists (benchmarks/pair_ceiling.py's state, best of 5 x 20 calls, 1 and 2
-    threads) the pass ran at 0.91-0.97 of that script's ceiling loop against 0.64-0.75 with the
-    gather (2026-12-19; the same sums to 3e-16).  The two variants are separate parallel loops:
-    chosen per row inside one loop, they ran at 0.67-0.80."""
-    mu = uniform_value(m)
+def _shift_pass(equal_masses: bool):
+    """The parallel loop of :func:`shift_vectors` for one variant: ``equal_masses`` does not
+    gather m_b but multiplies each row's sum by the common mass ``scale`` (-dt^2 m), the other
+    takes ``scale`` = -dt^2.  One compiled loop per variant, as a choice per row inside one loop
+    keeps the pair loop from vectorising."""
+
+    @njit(parallel=True, fastmath=True, cache=True)
+    def run(F, P, K, idx, scale, coef, out):
+        x = F.x   # (locals: records.py)
+        m = F.m
+        for i in prange(idx.shape[0]):
+            a = idx[i]
+            sx, sy, sz = shift_sum(x, m, P, K, a, coef, equal_masses)
+            out[a, 0] = scale * sx
+            out[a, 1] = scale * sy
+            out[a, 2] = scale * sz
+
+    return run
+
+
+_shift_equal_masses = _shift_pass(True)
+_shift_any_masses = _shift_pass(False)
+
+
+@njit(cache=True)
+def shift_vectors(F, P, K, idx, dt2, coef, out):
+    """out_a = -dt^2 sum_b m_b (c_a + c_b) grad_a W_ab  for the particles ``idx``, with
+    c = dp / rho^2 per particle (:func:`shift_coefficients`): the eq. (2) pressure-gradient
+    term, 1st term, with the pair factor (dp_a/rho_a^2 + dp_b/rho_b^2)
+    (:func:`pressure_coefficient`).  (No test of the distance: the gradient is 0 beyond the
+    support, kernels.dw_over_r.)  Where every particle has the same mass (:func:`uniform_value`;
+    every case built by geometry.build_state) the loop does not gather m_b."""
+    mu = uniform_value(F.m)
     if mu > 0.0:
-        f = -dt2 * mu
-        for i in prange(idx.shape[0]):
-            a = idx[i]
-            sx, sy, sz = shift_sum(x, m, start, nbr, a, h, sigma_g, box, coef, True)
-            out[a, 0] = f * sx
-            out[a, 1] = f * sy
-            out[a, 2] = f * sz
+        _shift_equal_masses(F, P, K, idx, -dt2 * mu, coef, out)
     else:
-        for i in prange(idx.shape[0]):
-            a = idx[i]
-            sx, sy, sz = shift_sum(x, m, start, nbr, a, h, sigma_g, box, coef, False)
-            out[a, 0] = -dt2 * sx
-            out[a, 1] = -dt2 * sy
-            out[a, 2] = -dt2 * sz
+        _shift_any_masses(F, P, K, idx, -dt2, coef, out)
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def shift_coefficients(phase, idx, widx, rho, rho0, dp, coef):
-    """coef_a = dp_a / rho_a^2 for the liquid ``idx`` and dp_w / rho0^2 for the walls ``widx``
-    (their own sums are not kept: density.neighbour_density), once per sweep instead of per pair."""
+def shift_coefficients(F, S, rho0, dp, coef):
+    """coef_a = dp_a / rho_a^2 for the liquid ``S.liquid`` and dp_w / rho0^2 for the walls
+    ``S.near_walls`` (their own sums are not kept: density.neighbour_density), once per sweep
+    instead of per pair."""
+    idx = S.liquid   # (locals: records.py)
+    widx = S.near_walls
+    rho = F.rho
+    phase = F.phase
     for i in prange(idx.shape[0]):
         a = idx[i]
         coef[a] = pressure_coefficient(dp[a], rho[a])
@@ -278,23 +348,26 @@ def shift_coefficients(phase, idx, widx, rho, rho0, dp, coef):
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def shift(x, m, phase, start, nbr, idx, widx, h, sigma_g, box, rho0, rho, dt2, dp, p, coef, out):
-    """out = the shift of :func:`shift_vectors` for the increments dp;  P_a += dp_a on the liquid
-    particles ``idx``.  ``coef``: work array (n,)."""
-    shift_coefficients(phase, idx, widx, rho, rho0, dp, coef)
-    shift_vectors(x, m, start, nbr, idx, h, sigma_g, box, dt2, coef, out)
+def shift(F, P, S, K, rho0, dt2, ws):
+    """ws.disp = the shift of :func:`shift_vectors` for the increments ws.dp;  P_a += dp_a on the
+    liquid particles ``S.liquid``."""
+    idx = S.liquid
+    p = F.p
+    dp = ws.dp
+    shift_coefficients(F, S, rho0, dp, ws.coef)
+    shift_vectors(F, P, K, idx, dt2, ws.coef, ws.disp)
     for i in prange(idx.shape[0]):
         p[idx[i]] += dp[idx[i]]
 
 
 @njit(cache=True)
-def wall_increment(x, liquid_w, start, nbr, widx, h, sigma, box, rho0, g, with_gravity, dp, p):
+def wall_increment(x, P, S, K, body, dp, p):
     """Extrapolated wall pressure increment (Adami et al. 2012, eq. 27) for the wall particles
-    ``widx`` (those with liquid nearby); the body-force term enters once, with the whole
-    pressure.  P_w += dp_w.  ``liquid_w``: walls.liquid_weight."""
-    body = rho0 * g if with_gravity else np.zeros(3)
+    ``S.near_walls`` (those with liquid nearby); ``body`` = rho0 g where the body-force term
+    enters (once, with the whole pressure), else 0.  P_w += dp_w."""
     d2 = dp.reshape((dp.shape[0], 1))
-    extrapolate_from_liquid(x, liquid_w, start, nbr, widx, h, sigma, box, d2, body, d2)
+    extrapolate_from_liquid(x, P, S, K, d2, body, d2)
+    widx = S.near_walls
     for i in range(widx.shape[0]):
         p[widx[i]] += dp[widx[i]]
 
@@ -310,7 +383,7 @@ def apply_shift(x, idx, s):
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def chebyshev_increments(idx, dp, prev, p, p_floor, rho, rho0, om):
+def chebyshev_increments(F, idx, ws, rho0, om):
     """dp_a <- om dp_a + (om - 1) prev_a, kept at P_a + dp_a >= floor_a;  prev_a <- dp_a, for the
     liquid particles ``idx`` (om = 1: the plain relaxed Jacobi increment, only kept in ``prev``).
     An :func:`inactive` particle keeps its increment 0 (and no momentum), as without acceleration.
@@ -319,6 +392,11 @@ def chebyshev_increments(idx, dp, prev, p, p_floor, rho, rho0, om):
     position-based dynamics by Wang 2015, ACM TOG 34(6) 246, eq. 11) in increments:
     x_{k+1} = om_{k+1} (x_k + dx_k - x_{k-1}) + x_{k-1}, x = P (the positions move by the shift of
     the increment, which is linear in it).  :func:`chebyshev_weight` gives om."""
+    dp = ws.dp   # (locals: records.py)
+    prev = ws.prev
+    p_floor = ws.p_floor
+    p = F.p
+    rho = F.rho
     for i in prange(idx.shape[0]):
         a = idx[i]
         if om == 1.0 or inactive(rho[a] - rho0, p[a], p_floor[a]):
@@ -382,53 +460,52 @@ def _max_over(err, idx):
 
 
 @njit(cache=True)
-def correction_loop(x, m, phase, liquid_w, beside_walls, start, nbr, idx, widx, h, sigma, sigma_g, box, rho0, g, rho,
-                    p, dt, omega, particle_diagonal, d_uniform, tol, max_iter, warm_start, dp, err, work, p_floor,
-                    coef, diag, cut_start, cut_nbr, drift0, diag_move, trim_margin, radius, prev):
+def correction_loop(F, full, cut, S, K, sv, ws, dt, omega, drift0):
     """The whole iteration, compiled (no Python inside the loop).
 
-    With ``warm_start`` the increments add to the pressure already in ``p`` (the previous step's
-    P, whose gradient the predictor has applied: see :func:`pressure_predictor`); otherwise P
-    starts from zero.  ``omega`` is the relaxation to start from; it is lowered (by OMEGA_BACKOFF)
-    whenever the max error has not improved for OMEGA_PATIENCE sweeps.  Returns (sweeps, max
-    density error, converged, the relaxation reached).  On return ``rho`` is the summation
-    density at the corrected positions and ``p`` the pressure P.  ``liquid_w``: walls.liquid_weight
-    of ``phase``; ``beside_walls``: walls.liquid_beside_walls of it.  ``diag_move``: the Jacobi
-    diagonal is formed again once the particles have moved this many h since (DIAG_MOVE,
-    supplied by :func:`correct_positions` with ``trim_margin``).
-    ``radius``: the spectral radius the Chebyshev weights assume (0: plain relaxed Jacobi);
-    ``prev``: work array (n,), the previous sweep's increments.  The weights start over (a plain
-    sweep, then :func:`chebyshev_weight` from 1) after CHEBYSHEV_DELAY plain sweeps, after a
-    lowered omega, and wherever the max error rose since the previous sweep.
-    Also returns the lists the last density pass ran over and the largest move of a particle since
-    they were cut (they hold every pair within 2h at the returned positions while twice that
-    move is below ``trim_margin`` h, which the loop keeps).
+    ``F``, ``S``, ``K``: records.Fields, Sets, Kernel; ``sv``: :class:`Solver`; ``ws``:
+    :class:`Scratch`.  With ``sv.warm_start`` the increments add to the pressure already in
+    ``F.p`` (the previous step's P, whose gradient the predictor has applied: see
+    :func:`pressure_predictor`); otherwise P starts from zero.  ``omega`` is the relaxation to
+    start from; it is lowered (by OMEGA_BACKOFF) whenever the max error has not improved for
+    OMEGA_PATIENCE sweeps.  The Jacobi diagonal is formed again once the particles have moved
+    ``sv.diag_move`` h since it was formed.  With ``sv.radius`` > 0 the sweeps are Chebyshev
+    accelerated; the weights start over (a plain sweep, then :func:`chebyshev_weight` from 1)
+    after CHEBYSHEV_DELAY plain sweeps, after a lowered omega, and wherever the max error rose
+    since the previous sweep.
 
-    The passes run over the lists cut to (2 + ``trim_margin``) h (neighbors.trim_lists; 0: over
-    ``start``/``nbr`` as given): ``cut_start``/``cut_nbr``, cut so by the caller at positions the
-    particles have moved at most ``drift0`` from since (inf: not cut; they are then cut after the
-    first sweep, as a step that converges in one does not repay the cut), and cut again from the
-    full lists ``start``/``nbr`` once the particles may have moved trim_margin h / 2 since: no
-    pair within 2h is then missing, so the sums have the same terms (equal to round-off: fastmath
-    may group them otherwise).  The correction moves a particle by 0.005 h in a median step of
-    the collision and the dam break, 0.11 h at most (measured); the lists' skin is 0.3 h.  On the
-    collided drop (2 threads, best of 10) the cut takes 0.87 ms and leaves 73 % of the entries;
-    the density pass takes 0.93 ms over them against 1.22 ms, the shift pass 1.07 against
-    1.39 ms."""
+    The passes run over the lists cut to (2 + ``sv.trim_margin``) h (neighbors.trim_lists; 0:
+    over ``full`` as given): ``cut``, cut so by the caller at positions the particles have
+    moved at most ``drift0`` from since (inf: not cut; they are then cut after the first sweep,
+    as a step that converges in one does not repay the cut), and cut again from the ``full``
+    records.Pairs once the particles may have moved trim_margin h / 2 since: no pair within 2h
+    is then missing, so the sums have the same terms.
+
+    Returns (sweeps, max density error, converged, the relaxation reached, the lists the last
+    density pass ran over, the largest move of a particle since they were cut): they hold every
+    pair within 2h at the returned positions while twice that move is below ``trim_margin`` h.
+    On return ``F.rho`` is the summation density at the corrected positions and ``F.p`` the
+    pressure P."""
+    h = K.h
+    x = F.x
+    idx = S.liquid
     dt2 = dt * dt
     sweeps = 0
+    trim_margin = sv.trim_margin
     trim = trim_margin > 0.0
     r_trim = (2.0 + trim_margin) * h
-    full_start, full_nbr = start, nbr
-    cut = trim and drift0 < np.inf
-    drift = drift0 if cut else 0.0   # largest move of a particle since the lists were cut (bound)
-    if cut:
+    lists = full
+    cutting = trim and drift0 < np.inf
+    drift = drift0 if cutting else 0.0   # largest move of a particle since the lists were cut (bound)
+    if cutting:
+        lists = cut
         if 2.0 * drift >= trim_margin * h:
-            cut_start, cut_nbr = trim_lists(x, full_start, full_nbr, r_trim, box)
+            lists = Pairs(*trim_lists(x, full.start, full.nbr, r_trim, K.box))
             drift = 0.0
-        start, nbr = cut_start, cut_nbr
-    if not warm_start:
-        p[:] = 0.0
+    if not sv.warm_start:
+        F.p[:] = 0.0
+    body = sv.rho0 * sv.g
+    no_body = np.zeros(3)
     emax = 0.0
     w = omega
     best = np.inf
@@ -439,14 +516,13 @@ def correction_loop(x, m, phase, liquid_w, beside_walls, start, nbr, idx, widx, 
     last = np.inf          # the previous sweep's max error
     while True:
         # the diagonal is formed on the first sweep and again once the particles have moved by
-        # DIAG_MOVE h since (a lagged diagonal only scales the increments: the fixed point is the same)
-        fresh = sweeps == 0 or moved > diag_move * h
+        # diag_move h since (a lagged diagonal only scales the increments: the fixed point is the same)
+        fresh = sweeps == 0 or moved > sv.diag_move * h
         if fresh:
             moved = 0.0
-        density_and_increment(x, m, liquid_w, beside_walls, start, nbr, idx, h, sigma, sigma_g, box, rho0, p, dt2,
-                              w, particle_diagonal, d_uniform, p_floor, rho, dp, err, diag, fresh)
-        emax = _max_over(err, idx)
-        if emax <= tol or sweeps >= max_iter:
+        density_and_increment(F, lists, S, K, sv, ws, dt2, w, fresh)
+        emax = _max_over(ws.err, idx)
+        if emax <= sv.tol or sweeps >= sv.max_iter:
             break
         if emax < best:
             best = emax
@@ -458,53 +534,57 @@ def correction_loop(x, m, phase, liquid_w, beside_walls, start, nbr, idx, widx, 
             # Jacobi iteration here (the diagonal misses the off-diagonal coupling of a
             # disordered neighbourhood), so a local mode grows; relax less from now on
             w_new = max(w * OMEGA_BACKOFF, OMEGA_MIN)
-            scale_increments(dp, w_new / w)
+            scale_increments(ws.dp, w_new / w)
             w = w_new
             stalled = 0
             k0 = sweeps + 1 + CHEBYSHEV_DELAY   # and the acceleration starts over
         if emax > last:
             # adaptive restart (O'Donoghue & Candes 2015, Found. Comput. Math. 15, 715): the max
             # error rose, so the momentum carries an overshoot (typically a large first increment
-            # that resolved a compressed contact: re-applied at om - 1 ~ 0.47 it compresses the
-            # contact again); this sweep's increment is the plain one and the weights start over
+            # that resolved a compressed contact: re-applied at om - 1 it compresses the contact
+            # again); this sweep's increment is the plain one and the weights start over
             k0 = sweeps + CHEBYSHEV_DELAY
         last = emax
-        if radius > 0.0:
-            om = chebyshev_weight(sweeps - k0 + 1, radius, om)
-            chebyshev_increments(idx, dp, prev, p, p_floor, rho, rho0, om)
-        wall_increment(x, liquid_w, start, nbr, widx, h, sigma, box, rho0, g, (not warm_start) and sweeps == 0, dp, p)
-        shift(x, m, phase, start, nbr, idx, widx, h, sigma_g, box, rho0, rho, dt2, dp, p, coef, work)
-        apply_shift(x, idx, work)
-        step_max = max_norm(work, idx)
+        if sv.radius > 0.0:
+            om = chebyshev_weight(sweeps - k0 + 1, sv.radius, om)
+            chebyshev_increments(F, idx, ws, sv.rho0, om)
+        wall_increment(x, lists, S, K, body if ((not sv.warm_start) and sweeps == 0) else no_body, ws.dp, F.p)
+        shift(F, lists, S, K, sv.rho0, dt2, ws)
+        apply_shift(x, idx, ws.disp)
+        step_max = max_norm(ws.disp, idx)
         moved += step_max
         drift += step_max
         # cut after the first sweep unless cut already, and again once a pair may have closed in
         # by the margin
-        if trim and (not cut or 2.0 * drift >= trim_margin * h):
-            start, nbr = trim_lists(x, full_start, full_nbr, r_trim, box)
-            cut = True
+        if trim and (not cutting or 2.0 * drift >= trim_margin * h):
+            lists = Pairs(*trim_lists(x, full.start, full.nbr, r_trim, K.box))
+            cutting = True
             drift = 0.0
         sweeps += 1
-    return sweeps, emax, emax <= tol, w, start, nbr, drift
+    return sweeps, emax, emax <= sv.tol, w, lists, drift
 
 
 @njit(cache=True)
-def predictor_coefficients(x, phase, liquid_w, start, nbr, idx, widx, h, sigma, box, rho0, g, rho, p, dp, pw, coef):
-    """The per-particle part of the predictor (:func:`pressure_predictor`): the walls ``widx`` take
-    the pressure extrapolated from the liquid's P (eq. 27 of Adami et al. 2012, clamped at >= 0,
-    into ``p``), and ``coef`` = P / rho^2 for the liquid ``idx`` and those walls
-    (:func:`shift_coefficients`).  ``dp``, ``pw``: work arrays (n,)."""
-    n = x.shape[0]
+def predictor_coefficients(F, P, S, K, sv, ws):
+    """The per-particle part of the predictor (:func:`pressure_predictor`): the walls
+    ``S.near_walls`` take the pressure extrapolated from the liquid's P (eq. 27 of Adami et al.
+    2012, clamped at >= 0, into ``F.p``), and ``ws.coef`` = P / rho^2 for the liquid and those
+    walls (:func:`shift_coefficients`).  ``ws.dp`` and ``ws.p_wall`` are used as work arrays."""
+    phase = F.phase
+    p = F.p
+    dp = ws.dp
+    pw = ws.p_wall
+    n = F.x.shape[0]
     for a in range(n):
         dp[a] = p[a] if phase[a] == LIQUID else 0.0
         pw[a] = 0.0
-    wall_increment(x, liquid_w, start, nbr, widx, h, sigma, box, rho0, g, True, dp, pw)
+    wall_increment(F.x, P, S, K, sv.rho0 * sv.g, dp, pw)
     for a in range(n):
         if phase[a] != LIQUID:
             if dp[a] < 0.0:
                 dp[a] = 0.0
             p[a] = dp[a]
-    shift_coefficients(phase, idx, widx, rho, rho0, dp, coef)
+    shift_coefficients(F, S, sv.rho0, dp, ws.coef)
 
 
 @njit(parallel=True, fastmath=True, cache=True)
@@ -518,23 +598,22 @@ def add_pressure_velocity(v, idx, grad_sum, dt):
             v[a, k] -= dt * grad_sum[a, k]
 
 
-def pressure_predictor(x, v, m, phase, liquid_w, start, nbr, idx, widx, h, sigma, sigma_g, box, rho0, g, rho, p, dt,
-                       work, dp, pw, coef):
+@njit(cache=True)
+def pressure_predictor(F, P, S, K, sv, ws, dt, work):
     """v += -dt sum_b m_b (P_a/rho_a^2 + P_b/rho_b^2) grad_a W_ab  with the previous step's P
     (walls extrapolated, eq. 27 of Adami et al. 2012, clamped at >= 0), at the start positions,
-    for the liquid particles ``idx``; ``widx``: the wall particles with liquid nearby;
-    ``liquid_w``: walls.liquid_weight of ``phase``.  Where the free-surface detection runs at the
-    same positions, step.advance calls :func:`predictor_coefficients`, has the detection's pass
-    form the sum, and applies it with :func:`add_pressure_velocity` instead (one pass fewer)."""
-    predictor_coefficients(x, phase, liquid_w, start, nbr, idx, widx, h, sigma, box, rho0, g, rho, p, dp, pw, coef)
-    shift_vectors(x, m, start, nbr, idx, h, sigma_g, box, dt, coef, work)
+    for the liquid particles ``S.liquid``; ``work``: (N, 3).  Where the free-surface detection
+    runs at the same positions, step.advance calls :func:`predictor_coefficients`, has the
+    detection's pass form the sum, and applies it with :func:`add_pressure_velocity` instead
+    (one pass fewer)."""
+    predictor_coefficients(F, P, S, K, sv, ws)
+    idx = S.liquid
+    shift_vectors(F, P, K, idx, dt, ws.coef, work)
+    v = F.v
     for i in range(idx.shape[0]):
         a = idx[i]
         for k in range(3):
             v[a, k] += work[a, k]
-
-
-pressure_predictor = njit(cache=True)(pressure_predictor)
 
 
 def lattice_diagonal(h: float, dx: float, sigma_g: float, m: float, rho0: float) -> float:
@@ -562,12 +641,27 @@ ACCELERATIONS = {"chebyshev": True, "none": False}
 WARM_START_REGIONS = {"all": None, "interior": 1}
 
 
+def _registered(registry: dict, kind: str, name: str):
+    try:
+        return registry[name]
+    except KeyError:
+        raise ValueError(f"unknown {kind} {name!r}; known: {sorted(registry)}") from None
+
+
 def restart_depth(region: str):
     """The band depth that :func:`restart_near_surface` clears for the registered ``region``."""
-    try:
-        return WARM_START_REGIONS[region]
-    except KeyError:
-        raise ValueError(f"unknown warm-start region {region!r}; known: {sorted(WARM_START_REGIONS)}") from None
+    return _registered(WARM_START_REGIONS, "warm-start region", region)
+
+
+def solver_settings(method: str, acceleration: str, *, rho0: float, g, tol: float, max_iter: int, d_uniform: float,
+                    warm_start: bool, spectral_radius: float = 0.0) -> Solver:
+    """The :class:`Solver` record of the registered ``method`` (METHODS) and ``acceleration``
+    (ACCELERATIONS, with the Chebyshev weights' ``spectral_radius``)."""
+    particle_diagonal = _registered(METHODS, "position-correction method", method)
+    accelerated = _registered(ACCELERATIONS, "position-correction acceleration", acceleration)
+    return Solver(float(rho0), np.asarray(g, np.float64), float(tol), int(max_iter), bool(particle_diagonal),
+                  float(d_uniform), bool(warm_start), float(spectral_radius) if accelerated else 0.0,
+                  DIAG_MOVE, TRIM_MARGIN)
 
 
 @njit(parallel=True, cache=True)
@@ -582,43 +676,15 @@ def restart_near_surface(p, idx, band, depth):
             p[a] = 0.0
 
 
-def correct_positions(method: str, cut=None, drift=np.inf, acceleration="none", spectral_radius=0.0, prev=None,
-                      lists_out=None, beside_walls=None, **kw):
-    """Run the registered variant ``method``; see :func:`correction_loop` for the arguments.
-    Returns (sweeps, max density error, converged, the relaxation reached).  ``lists_out``: a dict
-    that receives the lists the last sweep ran over and the bound on the move since their cut
-    ("start", "nbr", "drift" [m]; correction_loop), for a pass that follows at these positions.
-    ``cut``: the lists cut to (2 + TRIM_MARGIN) h (a NeighborList) at positions the particles have
-    moved at most ``drift`` [m] from since, or None.  ``acceleration``: a name in ACCELERATIONS;
-    with "chebyshev" the sweeps are accelerated for the spectral radius ``spectral_radius`` of
-    the relaxed Jacobi iteration, ``prev``: work array (n,) (the previous sweep's increments).
-    ``beside_walls``: walls.liquid_beside_walls of ``phase`` over the lists ``start``/``nbr``
-    (formed here from them and ``widx`` when not given)."""
-    try:
-        particle_diagonal = METHODS[method]
-    except KeyError:
-        raise ValueError(f"unknown position-correction method {method!r}; known: {sorted(METHODS)}") from None
-    try:
-        accelerated = ACCELERATIONS[acceleration]
-    except KeyError:
-        raise ValueError(f"unknown position-correction acceleration {acceleration!r}; known: {sorted(ACCELERATIONS)}") from None
-    if prev is None:
-        prev = np.zeros_like(kw["dp"])
-    if beside_walls is None:
-        beside_walls = np.empty(kw["phase"].shape[0], np.bool_)
-        liquid_beside_walls(kw["phase"], kw["start"], kw["nbr"], kw["widx"], beside_walls)
+def correct_positions(F, full, S, K, sv, ws, dt, omega, cut=None, drift=np.inf):
+    """The position correction of one step (:func:`correction_loop`) from the full neighbour
+    lists ``full`` (records.Pairs).  ``cut``: those lists cut to (2 + TRIM_MARGIN) h (a
+    records.Pairs) at positions the particles have moved at most ``drift`` [m] from since, or
+    None.  Returns (sweeps, max density error, converged, the relaxation reached, the lists the
+    last sweep ran over, the bound on the move since their cut [m]), for a pass that follows at
+    these positions."""
     if cut is None:
-        cut_start, cut_nbr, drift = kw["start"], kw["nbr"], np.inf
-    else:
-        cut_start, cut_nbr = cut.start, cut.nbr
-    # (the compiled loop has no defaults: with two of them omitted, numba's dispatcher missed its
-    # compiled version and typed all 34 arguments in Python on every call, 1.2-2.1 ms a step on
-    # the collided drop, docs/method.md; they are supplied here)
-    kw.setdefault("diag_move", DIAG_MOVE)
-    kw.setdefault("trim_margin", TRIM_MARGIN)
-    sweeps, err, ok, omega, start, nbr, moved = correction_loop(
-        particle_diagonal=particle_diagonal, cut_start=cut_start, cut_nbr=cut_nbr, drift0=float(drift),
-        radius=float(spectral_radius) if accelerated else 0.0, prev=prev, beside_walls=beside_walls, **kw)
-    if lists_out is not None:
-        lists_out.update(start=start, nbr=nbr, drift=float(moved))
-    return sweeps, err, ok, omega
+        cut, drift = full, np.inf
+    sweeps, err, ok, w_reached, lists, moved = correction_loop(F, full, cut, S, K, sv, ws, float(dt), float(omega),
+                                                               float(drift))
+    return int(sweeps), float(err), bool(ok), float(w_reached), lists, float(moved)

@@ -37,6 +37,7 @@ velocity is carried with the particle unchanged (shifts are a small fraction of 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 from numba import njit, prange
 
@@ -59,19 +60,44 @@ def concentration_gradient_pair(vb, r, h, sigma, sigma_g, w_dx):
     return vb * (1.0 + R_ANTICLUMP * f2 * f2) * dw_over_r(r, h, sigma_g)
 
 
+class Shifting(NamedTuple):
+    """The shifting's constants for a run (run.make_params)."""
+
+    rho0: float    # rest density [kg/m^3] (the walls' volumes)
+    w_dx: float    # W(dx) [1/m^3], reference of the anti-clumping term
+    coeff: float   # A in dr = -A h^2 grad C
+    cap: float     # largest shift per step [m]
+    hops: int      # tangential within this many kernel supports of the free surface
+
+
 @njit(parallel=True, fastmath=True, cache=True)
-def shift_vectors(x, m, rho, phase, start, nbr, idx, h, sigma, sigma_g, box, rho0, w_dx, coeff, cap,
-                  band, hops, normal, out):
-    """out_a = -A h^2 grad C_a beyond the dead zone, tangential within ``hops`` supports of the free
-    surface, |out_a| <= cap.  (No test of the distance in the pair loop: W and its gradient are 0
-    beyond the support, kernels.w.)"""
+def shift_vectors(F, P, idx, K, sh, band, normal, out):
+    """out_a = -A h^2 grad C_a beyond the dead zone, tangential within ``sh.hops`` supports of the
+    free surface, |out_a| <= sh.cap, for the liquid particles ``idx`` (``sh``: :class:`Shifting`).
+    (No test of the distance in the pair loop: W and its gradient are 0 beyond the support,
+    kernels.w.)"""
+    x = F.x   # (locals: records.py)
+    m = F.m
+    rho = F.rho
+    phase = F.phase
+    start = P.start
+    nbr = P.nbr
+    h = K.h
+    sigma = K.sigma
+    sigma_g = K.sigma_g
+    box = K.box
+    rho0 = sh.rho0
+    w_dx = sh.w_dx
+    coeff = sh.coeff
+    cap = sh.cap
+    hops = sh.hops
     n = x.shape[0]
     for a in prange(n):
         out[a, 0] = 0.0
         out[a, 1] = 0.0
         out[a, 2] = 0.0
     vol = neighbour_volumes(m, rho, phase, rho0)
-    for i in prange(idx.shape[0]):   # the liquid particles ``idx``
+    for i in prange(idx.shape[0]):
         a = idx[i]
         d = coeff * h * h
         gx = 0.0
@@ -113,21 +139,20 @@ def shift_vectors(x, m, rho, phase, start, nbr, idx, h, sigma, sigma_g, box, rho
         out[a, 2] = sz
 
 
-def lind(s, nl, par, ws, dt):
+def lind(F, P, par, ws):
     """Lind et al. (2012): dr = -A h^2 grad C, tangential near the free surface."""
-    shift_vectors(s.x, s.m, s.rho, s.phase, nl.start, nl.nbr, ws.liquid, par.h, par.sigma, par.sigma_g, par.box, par.rho0,
-                  par.w_dx, par.shift_coeff, par.shift_cap, ws.band, BAND_HOPS, ws.normal, ws.vec)
-    apply_shift(s.x, ws.liquid, ws.vec)
+    shift_vectors(F, P, ws.liquid, par.kernel, par.shift, ws.band, ws.normal, ws.shift)
+    apply_shift(F.x, ws.liquid, ws.shift)
 
 
-# registry: shifting.method -> function(state, lists, params, workspace); 'none' = no shift
+# registry: shifting.method -> function(fields, pairs, params, workspace); 'none' = no shift
 METHODS = {"lind": lind}
 
 
-def apply(method: str, s, nl, par, ws, dt: float) -> None:
+def apply(method: str, F, P, par, ws) -> None:
     """Run the registered shifting ``method`` in place (``'none'`` is handled by the caller)."""
     try:
         fn = METHODS[method]
     except KeyError:
         raise ValueError(f"unknown shifting method {method!r}; known: {sorted(METHODS)} or 'none'") from None
-    fn(s, nl, par, ws, dt)
+    fn(F, P, par, ws)

@@ -28,11 +28,13 @@ there).  Only liquid particles are classified.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
 
 from ..kernels import dw_over_r, pair_vector
+from ..records import Pairs, fields
 from ..state import LIQUID
 from .density import neighbour_volumes
 from .pressure_correction import pressure_gradient_pair
@@ -81,11 +83,26 @@ def solve_sym3(a00, a01, a02, a11, a12, a22, b0, b1, b2):
             (c02 * b0 + c12 * b1 + c22 * b2) * inv)
 
 
+class SurfaceFields(NamedTuple):
+    """The free-surface detection's per-particle results (step.Workspace holds them)."""
+
+    lam: np.ndarray      # (N,) smallest eigenvalue of the renormalisation matrix B (1: not liquid)
+    normal: np.ndarray   # (N, 3) outward unit normal (0: not liquid)
+    grad_c: np.ndarray   # (N, 3) grad C = sum_b V_b grad_a W_ab, into the liquid [1/m]
+    surface: np.ndarray  # (N,) int8: 1 = free-surface particle
+
+
 @njit(inline="always", fastmath=True, cache=True)
-def renormalisation_row(x, m, vol, start, nbr, a, h, sigma_g, box, lam, normal, grad_c, with_p, coef, grad_p):
+def renormalisation_row(x, m, P, K, vol, a, with_p, coef):
     """One liquid row of :func:`renormalisation`: B_a, grad C_a (and, ``with_p``, the predictor's
-    sum) over a's list, then lambda_a and n_a (Marrone et al. eqs. 3 and 5).  Inlined with
-    ``with_p`` a constant, so that the loop of each variant carries only its own sums."""
+    sum) over a's list, then lambda_a and n_a (Marrone et al. eqs. 3 and 5).  Returns
+    (lambda_a, n_a, grad C_a, the predictor's sum) as scalars.  Inlined with ``with_p`` a
+    constant, so that the loop of each variant carries only its own sums."""
+    start = P.start   # (locals: records.py)
+    nbr = P.nbr
+    h = K.h
+    sigma_g = K.sigma_g
+    box = K.box
     b00 = 0.0
     b01 = 0.0
     b02 = 0.0
@@ -119,69 +136,96 @@ def renormalisation_row(x, m, vol, start, nbr, a, h, sigma_g, box, lam, normal, 
         cx += f * dx
         cy += f * dy
         cz += f * dz
-    grad_c[a, 0] = cx
-    grad_c[a, 1] = cy
-    grad_c[a, 2] = cz
-    if with_p:
-        grad_p[a, 0] = sx
-        grad_p[a, 1] = sy
-        grad_p[a, 2] = sz
-    lam[a] = sym3_min_eigenvalue(b00, b01, b02, b11, b12, b22)
+    lam = sym3_min_eigenvalue(b00, b01, b02, b11, b12, b22)
     nx, ny, nz = solve_sym3(b00, b01, b02, b11, b12, b22, -cx, -cy, -cz)
     nn = math.sqrt(nx * nx + ny * ny + nz * nz)
     if nn > 0.0:
-        normal[a, 0] = nx / nn
-        normal[a, 1] = ny / nn
-        normal[a, 2] = nz / nn
+        nx, ny, nz = nx / nn, ny / nn, nz / nn
     else:
-        normal[a, 0] = 0.0
-        normal[a, 1] = 0.0
-        normal[a, 2] = 0.0
+        nx, ny, nz = 0.0, 0.0, 0.0
+    return lam, nx, ny, nz, cx, cy, cz, sx, sy, sz
 
 
-@njit(parallel=True, fastmath=True, cache=True)
-def renormalisation(x, m, rho, phase, start, nbr, idx, h, sigma_g, box, rho0, lam, normal, grad_c, with_p, coef,
-                    grad_p):
+def _renormalisation_pass(with_p: bool):
+    """The parallel row loop of :func:`renormalisation` for one variant: with or without the
+    pressure predictor's sum (one compiled loop each, as a run-time choice tested inside the
+    pair loop keeps LLVM from vectorising it)."""
+
+    @njit(parallel=True, fastmath=True, cache=True)
+    def run(F, P, idx, K, vol, out, coef, grad_p):
+        x = F.x   # (locals: records.py)
+        m = F.m
+        lam = out.lam
+        normal = out.normal
+        grad_c = out.grad_c
+        for i in prange(idx.shape[0]):
+            a = idx[i]
+            lam_a, nx, ny, nz, cx, cy, cz, sx, sy, sz = renormalisation_row(x, m, P, K, vol, a, with_p, coef)
+            lam[a] = lam_a
+            normal[a, 0] = nx
+            normal[a, 1] = ny
+            normal[a, 2] = nz
+            grad_c[a, 0] = cx
+            grad_c[a, 1] = cy
+            grad_c[a, 2] = cz
+            if with_p:
+                grad_p[a, 0] = sx
+                grad_p[a, 1] = sy
+                grad_p[a, 2] = sz
+
+    return run
+
+
+_renormalise = _renormalisation_pass(False)
+_renormalise_with_p = _renormalisation_pass(True)
+
+
+@njit(cache=True)
+def renormalisation(F, P, idx, K, rho0, out, coef, grad_p):
     """lambda_a = min eigenvalue of B_a and the renormalised outward normal n_a (eqs. 3 and 5) for
-    the liquid particles ``idx``; 1 and 0 for the others.  ``grad_c`` receives grad C_a =
-    sum_b V_b grad_a W_ab (into the liquid; 0 for the others), which the CSF force reuses
-    (surface_tension.csf_acceleration).  (No test of the distance in the pair loop: the
-    gradient is 0 beyond the support, kernels.dw_over_r.)
+    the liquid particles ``idx`` into ``out`` (:class:`SurfaceFields`); 1 and 0 for the others.
+    ``out.grad_c`` receives grad C_a = sum_b V_b grad_a W_ab (into the liquid; 0 for the
+    others), which the CSF force reuses (surface_tension.csf_acceleration).  (No test of the
+    distance in the pair loop: the gradient is 0 beyond the support, kernels.dw_over_r.)
 
-    With ``with_p`` the same loop also forms the pressure predictor's sum (fused: the pairs, their
-    distance and gradient are shared), grad_p_a = sum_b m_b (c_a + c_b) grad_a W_ab with
-    c = P / rho^2 per particle in ``coef`` (pressure_correction.predictor_coefficients,
-    pressure_gradient_pair); otherwise ``coef`` and ``grad_p`` are not read.  (Fused, measured on
-    the collided drop, 2 threads, best of 7 x 30: 1.49-1.51 ms against 2.14-2.17 ms for this pass
-    and the predictor's own, 2026-12-17.)
+    Where ``coef`` is not empty the same loop also forms the pressure predictor's sum (fused:
+    the pairs, their distance and gradient are shared), grad_p_a = sum_b m_b (c_a + c_b)
+    grad_a W_ab with c = P / rho^2 per particle in ``coef``
+    (pressure_correction.predictor_coefficients, pressure_gradient_pair)."""
+    _not_liquid(F.phase, out)
+    vol = neighbour_volumes(F.m, F.rho, F.phase, rho0)
+    if coef.shape[0] > 0:
+        _renormalise_with_p(F, P, idx, K, vol, out, coef, grad_p)
+    else:
+        _renormalise(F, P, idx, K, vol, out, coef, grad_p)
 
-    The two variants are two loops over :func:`renormalisation_row` with ``with_p`` a constant.
-    A run-time ``with_p`` tested inside the pair loop kept LLVM from vectorising it: on the dam
-    break of benchmarks/compare.py (8000 liquid rows, 661,000 entries; 2 threads, best of 5 x 20)
-    5.23 -> 1.74 ms without the predictor's sum and 5.94 -> 2.22 ms with it (2026-12-17)."""
-    n = x.shape[0]
-    for a in prange(n):
+
+@njit(parallel=True, cache=True)
+def _not_liquid(phase, out):
+    """lambda = 1 and zero normal and grad C on the rows that are not liquid."""
+    lam = out.lam   # (locals: records.py)
+    normal = out.normal
+    grad_c = out.grad_c
+    for a in prange(phase.shape[0]):
         if phase[a] != LIQUID:
             lam[a] = 1.0
             for k in range(3):
                 normal[a, k] = 0.0
                 grad_c[a, k] = 0.0
-    vol = neighbour_volumes(m, rho, phase, rho0)
-    if with_p:
-        for i in prange(idx.shape[0]):
-            renormalisation_row(x, m, vol, start, nbr, idx[i], h, sigma_g, box, lam, normal, grad_c, True, coef,
-                                grad_p)
-    else:
-        for i in prange(idx.shape[0]):
-            renormalisation_row(x, m, vol, start, nbr, idx[i], h, sigma_g, box, lam, normal, grad_c, False, coef,
-                                grad_p)
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def classify(x, phase, start, nbr, idx, h, box, lam, normal, surface):
-    """surface_a = 1 for free-surface liquid particles (lambda thresholds plus the umbrella test, eq. 6),
-    over the liquid particles ``idx``; 0 for the others."""
+def classify(x, phase, P, idx, K, out):
+    """out.surface_a = 1 for free-surface liquid particles (lambda thresholds plus the umbrella
+    test, eq. 6), over the liquid particles ``idx``; 0 for the others."""
     n = x.shape[0]
+    start = P.start   # (locals: records.py)
+    nbr = P.nbr
+    h = K.h
+    box = K.box
+    lam = out.lam
+    normal = out.normal
+    surface = out.surface
     r2max = 4.0 * h * h
     r2_inner = 2.0 * h * h
     for a in prange(n):
@@ -227,7 +271,11 @@ _NO_GRAD = np.zeros((0, 3))
 
 
 @njit(parallel=True, cache=True)
-def _band_hop(x, phase, start, nbr, h, box, hop, band):
+def _band_hop(x, phase, P, K, hop, band):
+    start = P.start   # (locals: records.py)
+    nbr = P.nbr
+    h = K.h
+    box = K.box
     r2max = 4.0 * h * h
     for a in prange(x.shape[0]):
         if phase[a] != LIQUID or band[a] != FAR:
@@ -242,39 +290,31 @@ def _band_hop(x, phase, start, nbr, h, box, hop, band):
                 break
 
 
-def surface_band(x, phase, start, nbr, h, box, surface, hops, band):
+def surface_band(x, phase, P, K, surface, hops, band):
     """band_a = number of kernel supports (2h) between liquid particle a and the nearest free-surface
     particle: 0 on the surface, 1 .. hops below it, FAR deeper (and for wall particles)."""
     band[:] = FAR
     band[(surface != 0) & (phase == LIQUID)] = 0
     for hop in range(1, hops + 1):
-        _band_hop(x, phase, start, nbr, h, box, hop, band)
+        _band_hop(x, phase, P, K, hop, band)
 
 
-def detect(x, m, rho, phase, start, nbr, h, sigma_g, box, rho0, lam, normal, surface, idx=None, grad_c=None,
-           coef=None, grad_p=None):
-    """Both passes: fills lam (smallest eigenvalue of B), normal (outward unit) and surface (0/1),
-    and ``grad_c`` (N, 3), grad C, if given.  ``idx``: the liquid particles' indices (computed
-    here if not given).  With ``coef`` (P / rho^2 per particle) the first pass also fills
-    ``grad_p`` (N, 3) with the pressure predictor's sum (:func:`renormalisation`)."""
+def detect(F, P, idx, K, rho0, out, coef=None, grad_p=None):
+    """Both passes over the pairs ``P`` (records.Fields, Pairs, Kernel): fills ``out``
+    (:class:`SurfaceFields`: lam, normal, grad C and the surface flag).  ``idx``: the liquid
+    particles' indices (computed here if None).  With ``coef`` (P / rho^2 per particle) the first
+    pass also fills ``grad_p`` (N, 3) with the pressure predictor's sum (:func:`renormalisation`)."""
     if idx is None:
-        idx = np.flatnonzero(phase == LIQUID)
-    if grad_c is None:
-        grad_c = np.empty((x.shape[0], 3))
-    with_p = coef is not None
-    if not with_p:
+        idx = np.flatnonzero(F.phase == LIQUID)
+    if coef is None:
         coef, grad_p = _NO_COEF, _NO_GRAD
-    renormalisation(x, m, rho, phase, start, nbr, idx, h, sigma_g, box, rho0, lam, normal, grad_c, with_p, coef,
-                    grad_p)
-    classify(x, phase, start, nbr, idx, h, box, lam, normal, surface)
+    renormalisation(F, P, idx, K, rho0, out, coef, grad_p)
+    classify(F.x, F.phase, P, idx, K, out)
 
 
-def detect_state(s, nl, par, out=None):
-    """Convenience for a ParticleState: returns (lam, normal, surface) arrays."""
+def detect_state(s, nl, par):
+    """The free surface of a ParticleState over the lists ``nl``: a new :class:`SurfaceFields`."""
     n = s.n
-    if out is None:
-        out = (np.empty(n), np.empty((n, 3)), np.empty(n, np.int8))
-    lam, normal, surface = out
-    detect(s.x, s.m, s.rho, s.phase, nl.start, nl.nbr, par.h, par.sigma_g, par.box, par.rho0, lam, normal, surface)
-    return lam, normal, surface
-
+    out = SurfaceFields(np.empty(n), np.empty((n, 3)), np.empty((n, 3)), np.empty(n, np.int8))
+    detect(fields(s), Pairs(nl.start, nl.nbr), None, par.kernel, par.rho0, out)
+    return out

@@ -258,7 +258,7 @@ class SurfaceTension:
             self.fit_ok[idx] = ok
         self.kappa_bump[idx] = np.where(ok, -4.0 * c0 / self.dx ** 2, 0.0)
         ksm = np.zeros(idx.size)
-        smooth_on_surface(xs, sl.start, sl.nbr, par.h, par.sigma, self.box, k1 + k2, ok.astype(np.float64), ksm)
+        smooth_on_surface(xs, sl.start, sl.nbr, par.h, par.kernel.sigma, self.box, k1 + k2, ok.astype(np.float64), ksm)
         self.kappa[idx] = ksm
         self.kappa1[idx] = np.where(ok, k1, 0.0)
         self.kappa2[idx] = np.where(ok, k2, 0.0)
@@ -276,13 +276,13 @@ class SurfaceTension:
         is_surf = (ws.surface != 0) & (s.phase == LIQUID)
         # (the band below the surface: the liquid within 2h of a surface particle)
         shell = ws.liquid[ws.band[ws.liquid] <= 1]
-        csf_acceleration(s.x, s.rho, near.start, near.nbr, shell, par.h, par.sigma, par.box, self.gamma, self.s0,
-                         self.kappa, is_surf, self.kappa_bump, ws.grad_c, self.kappa_band, ws.vec)
+        csf_acceleration(s.x, s.rho, near.start, near.nbr, shell, par.h, par.kernel.sigma, par.box, self.gamma, self.s0,
+                         self.kappa, is_surf, self.kappa_bump, ws.grad_c, self.kappa_band, ws.a_tension)
         if not any(self.periodic):   # (a body closed through a periodic face is left alone)
             root = self._clusters.roots(s.x, near.start, near.nbr, s.phase == LIQUID, 2.0 * par.h, par.box, s.id)
-            remove_net_force(ws.vec, s.m, s.phase, nl.start, nl.nbr, root, ws.liquid, ws.near_walls.shape[0] > 0)
+            remove_net_force(ws.a_tension, s.m, s.phase, nl.start, nl.nbr, root, ws.liquid, ws.near_walls.shape[0] > 0)
         if self.wetting is not None:
-            self.wetting.add(s, near, par, is_surf, self.normal_fit, self.fit_ok, self.gamma, ws.vec)
-        add_acceleration(s.v, s.phase, ws.vec, dt)
+            self.wetting.add(s, near, par, is_surf, self.normal_fit, self.fit_ok, self.gamma, ws.a_tension)
+        add_acceleration(s.v, s.phase, ws.a_tension, dt)
         if self.tension:
             tension_floor(s.phase, ws.band, self.kappa_band, self.gamma, ws.p_floor)

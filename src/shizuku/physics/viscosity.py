@@ -26,6 +26,8 @@ somewhere inside the wall layers.  Applied right after the inertial move, at r* 
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit, prange
 
@@ -33,6 +35,13 @@ from ..kernels import dw_over_r, pair_vector
 from .walls import extrapolate_from_liquid
 
 OPERATORS = ("morris", "monaghan")
+
+
+class Viscous(NamedTuple):
+    """The viscous operator's constants (:func:`mcg_weight`, kernels.mcg_moment)."""
+
+    mcg: float   # share of the Monaghan-Cleary-Gingold form (0: Morris' alone)
+    xi: float    # its coefficient on the lattice (5 in the continuum)
 
 
 def mcg_weight(operator: str, morris_fraction: float = 0.0) -> float:
@@ -61,12 +70,15 @@ def particle_volumes(m, rho, q):
 
 
 @njit(cache=True)
-def wall_ghost_velocity(x, v, liquid_w, start, nbr, idx, widx, h, sigma, box, vg):
-    """vg_w = -sum_f v_f W_wf / sum_f W_wf for the wall particles ``widx`` (those with liquid
-    nearby; Adami et al. 2012, eq. 23), and vg_f = v_f for the liquid particles ``idx``, so that
-    the viscous pair loop reads its neighbour's velocity from ``vg`` whatever its phase.
-    ``liquid_w``: walls.liquid_weight."""
-    extrapolate_from_liquid(x, liquid_w, start, nbr, widx, h, sigma, box, v, np.zeros(3), vg)
+def wall_ghost_velocity(F, P, S, K, vg):
+    """vg_w = -sum_f v_f W_wf / sum_f W_wf for the wall particles ``S.near_walls`` (those with
+    liquid nearby; Adami et al. 2012, eq. 23), and vg_f = v_f for the liquid particles
+    ``S.liquid``, so that the viscous pair loop reads its neighbour's velocity from ``vg``
+    whatever its phase."""
+    v = F.v
+    widx = S.near_walls
+    idx = S.liquid
+    extrapolate_from_liquid(F.x, P, S, K, v, np.zeros(3), vg)
     for i in range(widx.shape[0]):
         for k in range(3):
             vg[widx[i], k] = -vg[widx[i], k]
@@ -76,19 +88,29 @@ def wall_ghost_velocity(x, v, liquid_w, start, nbr, idx, widx, h, sigma, box, vg
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def apply_viscosity(x, v, m, rho, mu, start, nbr, idx, h, sigma, box, dt, acc, vg, q, mcg=0.0, xi=5.0):
-    """v += dt a_visc and r += dt^2 a_visc (the move then equals r + dt v) for liquid particles;
-    a_visc = mcg * (Monaghan-Cleary-Gingold form, coefficient ``xi``) + (1 - mcg) * (Morris form),
-    both the same mu lap v in the bulk (``mcg`` from :func:`mcg_weight`; pair terms:
-    :func:`pair_factor`).
+def apply_viscosity(F, P, idx, K, visc, dt, acc, vg, q):
+    """v += dt a_visc and r += dt^2 a_visc (the move then equals r + dt v) for the liquid
+    particles ``idx``; a_visc = mcg * (Monaghan-Cleary-Gingold form, coefficient xi) +
+    (1 - mcg) * (Morris form), both the same mu lap v in the bulk (``visc``: :class:`Viscous`;
+    pair terms: :func:`pair_factor`; the kernel normalised by ``K.sigma_v``).
 
     Accelerations are computed from the velocities before any update (Jacobi) into the work
     array ``acc`` (N, 3), then applied.  ``vg`` holds the walls' ghost velocities
     (:func:`wall_ghost_velocity`), its liquid rows their velocities: the pair loop reads the
-    neighbour's from it without testing its phase.  ``q``: work array (N,), filled with m / rho.
-    ``idx``: the liquid particles (the loops run over this list so that the threads share the
-    work).  Measured (2 threads, 650k-700k list entries): 5.3 -> 3.3 ms on the collision, 4.7 ->
-    2.6 ms on the dam break, against gathering m_b and rho_b and dividing by them per pair."""
+    neighbour's from it without testing its phase.  ``q``: work array (N,), filled with m / rho,
+    so that the pair loop neither gathers m and rho nor divides by them."""
+    x = F.x   # (locals: records.py)
+    v = F.v
+    m = F.m
+    mu = F.mu
+    rho = F.rho
+    start = P.start
+    nbr = P.nbr
+    h = K.h
+    sigma_v = K.sigma_v
+    box = K.box
+    mcg = visc.mcg
+    xi = visc.xi
     particle_volumes(m, rho, q)
     for i in prange(idx.shape[0]):
         a = idx[i]
@@ -106,7 +128,7 @@ def apply_viscosity(x, v, m, rho, mu, start, nbr, idx, h, sigma, box, dt, acc, v
             ux = v[a, 0] - vg[b, 0]
             uy = v[a, 1] - vg[b, 1]
             uz = v[a, 2] - vg[b, 2]
-            g = pair_factor(q[b], mu_a, mu[b], r2, dw_over_r(np.sqrt(r2), h, sigma), h)
+            g = pair_factor(q[b], mu_a, mu[b], r2, dw_over_r(np.sqrt(r2), h, sigma_v), h)
             c = g * (ux * dx + uy * dy + uz * dz)
             mx += c * dx
             my += c * dy

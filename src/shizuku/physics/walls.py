@@ -16,9 +16,15 @@ from ..state import LIQUID, SOLID
 
 
 @njit(inline="always", fastmath=True, cache=True)
-def extrapolation_row(x, liquid_w, start, nbr, a, h, sigma, box, q, body, out, vector):
-    """One wall row of :func:`extrapolate_from_liquid`; ``vector``: q has 3 columns (else 1), a
-    constant at each call, so that the compiled loop carries only its own sums."""
+def extrapolation_row(x, P, K, liquid_w, a, q, body, out, vector):
+    """One wall row of :func:`extrapolate_from_liquid` over the pairs ``P`` (records.Pairs) with
+    the kernel ``K`` (records.Kernel); ``vector``: q has 3 columns (else 1), a constant in each
+    compiled loop (:func:`_extrapolation_pass`), so that it carries only its own sums."""
+    start = P.start   # (locals: records.py)
+    nbr = P.nbr
+    h = K.h
+    sigma = K.sigma
+    box = K.box
     a0 = 0.0   # scalar accumulators: no allocation in the hot loop
     a1 = 0.0
     a2 = 0.0
@@ -39,23 +45,38 @@ def extrapolation_row(x, liquid_w, start, nbr, a, h, sigma, box, q, body, out, v
         out[a, 2] = a2 * inv
 
 
-@njit(parallel=True, fastmath=True, cache=True)
-def extrapolate_from_liquid(x, liquid_w, start, nbr, widx, h, sigma, box, q, body, out):
-    """out[w, :] = Shepard average of q[f, :] (1 or 3 columns) over liquid neighbours f of every non-liquid w in
-    ``widx`` (the walls with liquid in their neighbour list: see :func:`near_walls`),
-    plus body . (r_w - r_f) averaged the same way into column 0.  Rows of liquid particles are
-    left alone, so ``out`` may be ``q`` itself.  A wall with no liquid nearby gets 0.
-    ``liquid_w``: 1.0 for liquid particles, 0.0 otherwise (:func:`liquid_weight`): the weight
-    W_wf is multiplied by it instead of testing the neighbour's phase in the loop, and the
-    distance is not tested (W is 0 beyond the support, kernels.w).  The one- and three-column
-    variants are two loops over :func:`extrapolation_row` (the column count tested per pair kept
-    LLVM from vectorising the loop, as in surface.renormalisation)."""
+def _extrapolation_pass(vector: bool):
+    """The parallel loop of :func:`extrapolate_from_liquid` over the walls ``S.near_walls``, for
+    q with 3 columns (``vector``) or 1: one compiled loop per variant, as a column count tested
+    per pair keeps LLVM from vectorising the loop."""
+
+    @njit(parallel=True, fastmath=True, cache=True)
+    def run(x, P, S, K, q, body, out):
+        widx = S.near_walls   # (locals: records.py)
+        liquid_w = S.liquid_w
+        for i in prange(widx.shape[0]):
+            extrapolation_row(x, P, K, liquid_w, widx[i], q, body, out, vector)
+
+    return run
+
+
+_extrapolate_1 = _extrapolation_pass(False)
+_extrapolate_3 = _extrapolation_pass(True)
+
+
+@njit(cache=True)
+def extrapolate_from_liquid(x, P, S, K, q, body, out):
+    """out[w, :] = Shepard average of q[f, :] (1 or 3 columns) over the liquid neighbours f of
+    every wall or solid w in ``S.near_walls`` (records.Sets: the walls with liquid in their list,
+    :func:`near_walls`), plus body . (r_w - r_f) averaged the same way into column 0 (the
+    module's formula).  Rows of liquid particles are left alone, so ``out`` may be ``q`` itself.
+    A wall with no liquid nearby gets 0.  The weight W_wf is multiplied by ``S.liquid_w``
+    (:func:`liquid_weight`) instead of testing the neighbour's phase in the loop, and the
+    distance is not tested (W is 0 beyond the support, kernels.w)."""
     if q.shape[1] > 1:
-        for i in prange(widx.shape[0]):
-            extrapolation_row(x, liquid_w, start, nbr, widx[i], h, sigma, box, q, body, out, True)
+        _extrapolate_3(x, P, S, K, q, body, out)
     else:
-        for i in prange(widx.shape[0]):
-            extrapolation_row(x, liquid_w, start, nbr, widx[i], h, sigma, box, q, body, out, False)
+        _extrapolate_1(x, P, S, K, q, body, out)
 
 
 @njit(parallel=True, cache=True)

@@ -120,7 +120,7 @@ class ContactAngle:
         if self.cos_d is None or self.cos_d.shape[0] != s.n:
             self.cos_d = np.zeros(s.n)
             self.on_line = np.zeros(s.n, np.int8)
-        contact_line_acceleration(s.x, s.m, s.phase, nl.start, nl.nbr, par.h, par.sigma, par.box, is_surf, nfit,
+        contact_line_acceleration(s.x, s.m, s.phase, nl.start, nl.nbr, par.h, par.kernel.sigma, par.box, is_surf, nfit,
                                   fit_ok, gamma, self.cos_e, self.dx, acc, self.cos_d, self.on_line)
 
 
