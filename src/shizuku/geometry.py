@@ -360,8 +360,8 @@ def build_state(cfg: C.Config, walls: list) -> ParticleState:
         ph = SOLID if b.phase == "solid" else LIQUID
         k, cp = material(cfg, ph)
         T = cfg.fluid.temperature_C if b.temperature_C is None else b.temperature_C
-        blk = ParticleState.block(pts, phase=ph, m=m, rho=rho0, mu=cfg.fluid.viscosity, T=T, tag=b.tag,
-                                  v=b.velocity if ph == LIQUID else None, k=k, cp=cp)
+        blk = ParticleState.block(pts, {"phase": ph, "m": m, "rho": rho0, "mu": cfg.fluid.viscosity, "T": T,
+                                        "tag": b.tag, "k": k, "cp": cp}, v=b.velocity if ph == LIQUID else None)
         blk.enthalpy = initial_enthalpy(cfg, blk.T, blk.phase, blk.cp)
         if isinstance(b, C.BoxBody) and b.stripes > 0:
             blk.tag = stripe_tags(pts, b, dx)
@@ -378,8 +378,8 @@ def build_state(cfg: C.Config, walls: list) -> ParticleState:
         pts, release = w.particles()
         kw = spec.conductivity if spec.conductivity is not None else cfg.fluid.conductivity
         cw = spec.specific_heat if spec.specific_heat is not None else cfg.fluid.specific_heat
-        blk = ParticleState.block(pts, phase=WALL, m=m, rho=rho0, mu=cfg.fluid.viscosity, T=w.T, tag=-1 - i,
-                                  k=kw, cp=cw)
+        blk = ParticleState.block(pts, {"phase": WALL, "m": m, "rho": rho0, "mu": cfg.fluid.viscosity, "T": w.T,
+                                        "tag": -1 - i, "k": kw, "cp": cw})
         blk.release = release
         parts.append(blk)
     s = ParticleState.concatenate(parts)

@@ -10,6 +10,7 @@ image, which is exact while the period is at least three cells long.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -108,9 +109,12 @@ def _axis_gap(xk, lo, edge, c, d):
 
 
 @njit(inline="always", fastmath=True, cache=True)
-def _scan(x, i, j0, j1, bx0, bx1, bx2, r2, out, pos, end, cnt, stride, write):
-    """Test the candidates j0 <= j < j1 against particle i (see :func:`_pairs`); returns the
+def _scan(x, i, j0, j1, periods, r2, out, cursor, stride, write):
+    """Test the candidates j0 <= j < j1 against particle i (see :func:`_pairs`); ``periods``: the
+    box's three periods (0: open), ``cursor``: (pos, end, cnt) before the run; returns the
     advanced (pos, cnt)."""
+    bx0, bx1, bx2 = periods
+    pos, end, cnt = cursor
     xi0 = x[i, 0]
     xi1 = x[i, 1]
     xi2 = x[i, 2]
@@ -149,8 +153,28 @@ def _scan(x, i, j0, j1, bx0, bx1, bx2, r2, out, pos, end, cnt, stride, write):
     return pos, cnt
 
 
+class Cells(NamedTuple):
+    """The cell grid a pair search walks (:class:`Grid` with the periodic axes and the box)."""
+
+    cell_start: np.ndarray   # (cells + 1,) first particle of each cell in the cell order
+    ncell: np.ndarray        # (3,) cells per axis
+    reach: np.ndarray        # (3,) cells per list radius (the stencil spans +-reach cells)
+    lo: np.ndarray           # (3,) the grid's origin [m]
+    inv_cell: np.ndarray     # (3,) 1 / cell edge [1/m]
+    periodic: np.ndarray     # (3,) bool
+    box: np.ndarray          # (3,) period per axis, 0 = open [m]
+
+
+class Found(NamedTuple):
+    """Where a pair search puts what it finds (:func:`_pairs`)."""
+
+    counts: np.ndarray    # (N,) neighbours of each particle
+    out: np.ndarray       # the neighbour indices (int32): CSR or a buffer of ``stride`` slots per particle
+    offsets: np.ndarray   # (N+1,) CSR offsets (read where writing CSR)
+
+
 @njit(parallel=True, fastmath=True, cache=True)
-def _pairs(x, need, cell_start, ncell, reach, lo, inv_cell, periodic, box, r2, counts, out, offsets, stride, write):
+def _pairs(x, need, cells, r2, found, stride, write):
     """Count the neighbours of the particles ``need`` (an index list, so that the threads share the
     work even where they are a small contiguous part of x) into ``counts`` and, with ``write``,
     store them: at ``out[offsets[i]:]`` (CSR, stride = 0) or, stride > 0, at ``out[ii * stride:]``
@@ -169,9 +193,17 @@ def _pairs(x, need, cell_start, ncell, reach, lo, inv_cell, periodic, box, r2, c
     reads particle i's position once per run and tests the periods once (without periodic axes
     and with room in the buffer for the whole run, no test per candidate): 6.1 -> 3.7 ms on the
     dam break (8000 liquid rows), 5.8 -> 3.5 ms on the collision (best of 15, identical lists)."""
-    bx0 = box[0]
-    bx1 = box[1]
-    bx2 = box[2]
+    cell_start = cells.cell_start   # (locals: records.py)
+    ncell = cells.ncell
+    reach = cells.reach
+    lo = cells.lo
+    inv_cell = cells.inv_cell
+    periodic = cells.periodic
+    box = cells.box
+    counts = found.counts
+    out = found.out
+    offsets = found.offsets
+    periods = (box[0], box[1], box[2])
     for ii in prange(need.shape[0]):
         i = need[ii]
         # cell of i, clamped (scalars: no allocation inside the parallel loop)
@@ -214,16 +246,16 @@ def _pairs(x, need, cell_start, ncell, reach, lo, inv_cell, periodic, box, r2, c
                     continue
                 col = (a * ncell[1] + b) * ncell[2]
                 if not wraps:
-                    pos, cnt = _scan(x, i, cell_start[col + zlo], cell_start[col + zhi + 1], bx0, bx1, bx2, r2,
-                                     out, pos, end, cnt, stride, write)
+                    pos, cnt = _scan(x, i, cell_start[col + zlo], cell_start[col + zhi + 1], periods, r2, out,
+                                     (pos, end, cnt), stride, write)
                     continue
                 for dc in range(-reach[2], reach[2] + 1):
                     c = (c2 + dc) % ncell[2]
                     gc = _axis_gap(x[i, 2], lo[2], e2, c2, dc)
                     if gab2 + (gc * gc if gc > 0.0 else 0.0) >= r2:
                         continue
-                    pos, cnt = _scan(x, i, cell_start[col + c], cell_start[col + c + 1], bx0, bx1, bx2, r2,
-                                     out, pos, end, cnt, stride, write)
+                    pos, cnt = _scan(x, i, cell_start[col + c], cell_start[col + c + 1], periods, r2, out,
+                                     (pos, end, cnt), stride, write)
         counts[i] = cnt
 
 
@@ -335,10 +367,10 @@ def build_lists(x: np.ndarray, need: np.ndarray, grid: Grid, cell_start: np.ndar
     offsets = np.zeros(n + 1, np.int64)
     r2 = radius * radius
     stride = int(1.25 * cap_hint) + 8 if cap_hint > 0 else 0
+    cells = Cells(cell_start, grid.ncell, grid.reach, grid.lo, grid.inv_cell, per, box)
     if stride > 0 and need.shape[0] * stride <= ONE_PASS_MAX_ENTRIES:
         buf = np.empty(need.shape[0] * stride, np.int32)
-        _pairs(x, need, cell_start, grid.ncell, grid.reach, grid.lo, grid.inv_cell, per, box, r2,
-               counts, buf, offsets, stride, True)
+        _pairs(x, need, cells, r2, Found(counts, buf, offsets), stride, True)
         np.cumsum(counts, out=offsets[1:])
         nbr = np.empty(int(offsets[-1]), np.int32)
         longest = int(counts.max(initial=0))
@@ -346,12 +378,10 @@ def build_lists(x: np.ndarray, need: np.ndarray, grid: Grid, cell_start: np.ndar
             _compact(need, counts, offsets, buf, stride, nbr)
             return NeighborList(offsets, nbr, radius, x.copy(), longest)
     else:
-        _pairs(x, need, cell_start, grid.ncell, grid.reach, grid.lo, grid.inv_cell, per, box, r2,
-               counts, np.zeros(1, np.int32), offsets, 0, False)
+        _pairs(x, need, cells, r2, Found(counts, np.zeros(1, np.int32), offsets), 0, False)
         np.cumsum(counts, out=offsets[1:])
         nbr = np.empty(int(offsets[-1]), np.int32)
-    _pairs(x, need, cell_start, grid.ncell, grid.reach, grid.lo, grid.inv_cell, per, box, r2,
-           counts, nbr, offsets, 0, True)
+    _pairs(x, need, cells, r2, Found(counts, nbr, offsets), 0, True)
     return NeighborList(offsets, nbr, radius, x.copy(), int(counts.max(initial=0)))
 
 
@@ -552,14 +582,43 @@ def _component_roots(x, radius):
     return _flatten(parent)
 
 
+class Joins(NamedTuple):
+    """What the union-find over the lists reads (:func:`list_component_roots`)."""
+
+    x: np.ndarray       # (N, 3) positions [m]
+    start: np.ndarray   # (N+1,) CSR offsets
+    nbr: np.ndarray     # (M,) neighbour indices
+    sel: np.ndarray     # (N,) bool: the particles that may join
+    r2: float           # squared joining distance [m^2]
+    box: np.ndarray     # (3,) periods, 0 = open [m]
+
+
+class Forest(NamedTuple):
+    """What the union-find writes: the cluster links and the joining pairs."""
+
+    parent: np.ndarray  # (N,) union-find parents
+    cross: np.ndarray   # (m,) uint8: the row has a pair past its chunk's range
+    edges: np.ndarray   # (m, 2) int64 pairs that joined two clusters
+
+
 @njit(cache=True)
-def _join_rows(x, start, nbr, sel, r2, box, parent, idx, lo, hi, bmax, cross, edges, ne):
+def _join_rows(J, forest, idx, lo, hi, bmax, ne):
     """Union-find over the rows idx[lo:hi]: a is joined to each neighbour b > a with ``sel``
     closer than sqrt(r2), the distance being tested only where b's parent is not a's root already
     (in one drop, most pairs).  Neighbours past ``bmax`` are left out and their rows flagged in
     ``cross`` (1), so that the rows of disjoint index ranges can be joined at once
     (:func:`list_component_roots`).  Each pair that joined two clusters is written to
-    ``edges[ne]`` (ne advancing; returned): they form a spanning forest of the clusters."""
+    ``edges[ne]`` (ne advancing; returned): they form a spanning forest of the clusters.
+    ``J``: :class:`Joins`; ``forest``: :class:`Forest`."""
+    x = J.x
+    start = J.start
+    nbr = J.nbr
+    sel = J.sel
+    r2 = J.r2
+    box = J.box
+    parent = forest.parent
+    cross = forest.cross
+    edges = forest.edges
     for i in range(lo, hi):
         a = idx[i]
         ra = _find(parent, a)
@@ -586,7 +645,7 @@ def _join_rows(x, start, nbr, sel, r2, box, parent, idx, lo, hi, bmax, cross, ed
 
 
 @njit(parallel=True, cache=True)
-def _join_chunks(x, start, nbr, sel, r2, box, parent, idx, chunks, cross, edges, counts):
+def _join_chunks(J, forest, idx, chunks, counts):
     """:func:`_join_rows` over ``chunks`` consecutive ranges of idx at once: a chunk's rows are
     joined only to neighbours within its own index range (b > a, and links keep the lower root),
     so no two chunks touch the same parent entries.  A chunk's edges join clusters of its own
@@ -598,7 +657,7 @@ def _join_chunks(x, start, nbr, sel, r2, box, parent, idx, chunks, cross, edges,
         hi = (c + 1) * m // chunks
         counts[c] = 0
         if hi > lo:
-            counts[c] = _join_rows(x, start, nbr, sel, r2, box, parent, idx, lo, hi, idx[hi - 1], cross, edges, lo) - lo
+            counts[c] = _join_rows(J, forest, idx, lo, hi, idx[hi - 1], lo) - lo
 
 
 def list_component_roots(x, start, nbr, sel, radius, box, chunks=None):
@@ -632,11 +691,12 @@ def _component_roots_of_lists(x, start, nbr, sel, radius, box, chunks):
     edges = np.empty((m, 2), np.int64)      # the chunks' edges, each from its own first row's slot
     counts = np.zeros(chunks, np.int64)
     later = np.empty((m, 2), np.int64)      # those of the rows across ranges
-    _join_chunks(x, start, nbr, sel, r2, box, parent, idx, chunks, cross, edges, counts)
+    J = Joins(x, start, nbr, sel, r2, box)
+    _join_chunks(J, Forest(parent, cross, edges), idx, chunks, counts)
     nl = 0
     for i in range(m):
         if cross[i]:   # (all its pairs now: nothing lies past n; its flag is cleared)
-            nl = _join_rows(x, start, nbr, sel, r2, box, parent, idx, i, i + 1, n, cross, later, nl)
+            nl = _join_rows(J, Forest(parent, cross, later), idx, i, i + 1, n, nl)
     for i in range(m):   # the others are their own roots
         parent[idx[i]] = _find(parent, idx[i])
     forest = np.empty((counts.sum() + nl, 2), np.int64)

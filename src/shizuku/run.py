@@ -208,10 +208,7 @@ class Simulation:
     def _make_terms(self) -> None:
         st = self.cfg.surface_tension
         if st.coefficient > 0:
-            self.tension = SurfaceTension(st.coefficient, self.cfg.numerics.dx, self.cfg.numerics.h_over_dx,
-                                          st.fit_radius, self.lo, self.hi, self.cfg.domain.periodic, self.par.box,
-                                          tension=st.tension, wetting_mode=st.wetting,
-                                          contact_angle_deg=st.contact_angle_deg)
+            self.tension = SurfaceTension(self.cfg, self.lo, self.hi, self.par.box)
         if self.cfg.heat.enabled:
             self.heat = heat_mod.HeatTransfer(self.cfg.heat.conduction, [w.thermal == "fixed" for w in self.cfg.wall],
                                               self.cfg.phase_change, c_liquid=self.cfg.fluid.specific_heat,

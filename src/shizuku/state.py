@@ -6,8 +6,6 @@ phase change and temperature-dependent properties need no change of layout.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
-
 import numpy as np
 from numba import njit, prange
 
@@ -70,33 +68,64 @@ def any_outside(x, phase, lo, hi, periodic):
     return False
 
 
-@dataclass
+# the per-particle arrays of a state: name -> (unit and meaning, dtype, column count or 0)
+FIELDS = {
+    "x": ("(N, 3) position [m]", np.float64, 3),
+    "v": ("(N, 3) velocity [m/s]", np.float64, 3),
+    "m": ("(N,) mass [kg]", np.float64, 0),
+    "rho": ("(N,) summation density [kg/m^3]", np.float64, 0),
+    "p": ("(N,) pressure P, sum of the correction's increments [Pa]", np.float64, 0),
+    "mu": ("(N,) dynamic viscosity [Pa s]", np.float64, 0),
+    "T": ("(N,) temperature [degC]", np.float64, 0),
+    "enthalpy": ("(N,) specific enthalpy [J/kg], 0 = solid at the melting point (phase_change.py)", np.float64, 0),
+    "k": ("(N,) thermal conductivity [W/(m K)] (by phase and material)", np.float64, 0),
+    "cp": ("(N,) specific heat [J/(kg K)] (by phase and material)", np.float64, 0),
+    "phase": ("(N,) int8: LIQUID, SOLID or WALL", np.int8, 0),
+    "id": ("(N,) int64 permanent particle number", np.int64, 0),
+    "tag": ("(N,) int32 body of origin / colouring", np.int32, 0),
+    "release": ("(N,) time at which a wall particle is removed (gates) [s]; inf = never", np.float64, 0),
+}
+
+
 class ParticleState:
-    x: np.ndarray          # (N, 3) position [m]
-    v: np.ndarray          # (N, 3) velocity [m/s]
-    m: np.ndarray          # (N,) mass [kg]
-    rho: np.ndarray        # (N,) summation density [kg/m^3]
-    p: np.ndarray          # (N,) pressure P, sum of the correction's increments [Pa]
-    mu: np.ndarray         # (N,) dynamic viscosity [Pa s]
-    T: np.ndarray          # (N,) temperature [degC]
-    enthalpy: np.ndarray   # (N,) specific enthalpy [J/kg], 0 = solid at the melting point (phase_change.py)
-    k: np.ndarray          # (N,) thermal conductivity [W/(m K)] (by phase and material)
-    cp: np.ndarray         # (N,) specific heat [J/(kg K)] (by phase and material)
-    phase: np.ndarray      # (N,) int8: LIQUID, SOLID or WALL
-    id: np.ndarray         # (N,) int64 permanent particle number
-    tag: np.ndarray        # (N,) int32 body of origin / colouring
-    release: np.ndarray    # (N,) time at which a wall particle is removed (gates) [s]; inf = never
+    """The particle arrays of a run, one attribute per entry of :data:`FIELDS` (``s.x``, ``s.p``,
+    ...), all with the same number of rows."""
+
+    x: np.ndarray
+    v: np.ndarray
+    m: np.ndarray
+    rho: np.ndarray
+    p: np.ndarray
+    mu: np.ndarray
+    T: np.ndarray
+    enthalpy: np.ndarray
+    k: np.ndarray
+    cp: np.ndarray
+    phase: np.ndarray
+    id: np.ndarray
+    tag: np.ndarray
+    release: np.ndarray
+
+    def __init__(self, arrays: dict[str, np.ndarray]):
+        """From a mapping with every name of :data:`FIELDS` (and no other)."""
+        if set(arrays) != set(FIELDS):
+            raise ValueError(f"a particle state needs the arrays {sorted(FIELDS)}; got {sorted(arrays)}")
+        for name in FIELDS:
+            setattr(self, name, arrays[name])
+
+    def __repr__(self) -> str:
+        return f"ParticleState(n={self.n})"
 
     @property
     def n(self) -> int:
         return self.x.shape[0]
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        return {name: getattr(self, name) for name in FIELDS}
 
     def head(self, n: int) -> "ParticleState":
         """Views of the first ``n`` rows of every array (writes go through)."""
-        return ParticleState(**{name: a[:n] for name, a in self.arrays().items()})
+        return ParticleState({name: a[:n] for name, a in self.arrays().items()})
 
     def permute(self, order: np.ndarray) -> None:
         """Reorder every per-particle array (cell-order storage after a counting sort)."""
@@ -104,8 +133,8 @@ class ParticleState:
             setattr(self, name, np.ascontiguousarray(a[order]))
 
     def permute_head(self, order: np.ndarray) -> None:
-        """Reorder the first ``order.size`` rows of every per-particle array (in place; a numba
-        gather, 4x faster than numpy's a[:m] = a[:m][order] on the film's 264,000-row head)."""
+        """Reorder the first ``order.size`` rows of every per-particle array (in place, a numba
+        gather: numpy's a[:m] = a[:m][order] makes two copies)."""
         for a in self.arrays().values():
             (_gather_rows_2d if a.ndim == 2 else _gather_rows_1d)(a, order)
 
@@ -119,18 +148,28 @@ class ParticleState:
 
     @classmethod
     def concatenate(cls, parts: list["ParticleState"]) -> "ParticleState":
-        return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(cls)})
+        return cls({name: np.concatenate([getattr(p, name) for p in parts]) for name in FIELDS})
+
+    # the value of each field in a new block where none is given
+    BLOCK_DEFAULTS = {"v": 0.0, "p": 0.0, "enthalpy": 0.0, "k": 0.0, "cp": 0.0, "id": 0, "tag": 0, "release": np.inf}
 
     @classmethod
-    def block(cls, x: np.ndarray, *, phase, m, rho, mu, T, tag=0, v=None, release=np.inf, enthalpy=0.0,
-              k=0.0, cp=0.0) -> "ParticleState":
+    def block(cls, x: np.ndarray, values: dict, v=None) -> "ParticleState":
+        """A block of particles at the positions ``x`` (N, 3), every other field constant:
+        ``values`` maps field names (:data:`FIELDS`) to their value, which every particle takes
+        (phase, m, rho, mu and T have no default, the others BLOCK_DEFAULTS); ``v``: a velocity
+        (3,) for all [m/s]."""
+        unknown = set(values) - set(FIELDS)
+        if unknown:
+            raise ValueError(f"unknown particle fields {sorted(unknown)}; known: {sorted(FIELDS)}")
+        given = {**cls.BLOCK_DEFAULTS, **values}
+        missing = set(FIELDS) - set(given) - {"x", "v"}
+        if missing:
+            raise ValueError(f"a block needs values for {sorted(missing)}")
         n = x.shape[0]
-        full = lambda val, dt=np.float64: np.full(n, val, dtype=dt)  # noqa: E731
-        return cls(
-            x=np.ascontiguousarray(x, dtype=np.float64),
-            v=np.zeros((n, 3)) if v is None else np.tile(np.asarray(v, float), (n, 1)),
-            m=full(m), rho=full(rho), p=full(0.0), mu=full(mu), T=full(T), enthalpy=full(enthalpy),
-            k=full(k), cp=full(cp),
-            phase=full(phase, np.int8), id=np.zeros(n, np.int64), tag=full(tag, np.int32),
-            release=full(release),
-        )
+        arrays = {"x": np.ascontiguousarray(x, dtype=np.float64),
+                  "v": np.zeros((n, 3)) if v is None else np.tile(np.asarray(v, float), (n, 1))}
+        for name, (_, dtype, _) in FIELDS.items():
+            if name not in arrays:
+                arrays[name] = np.full(n, given[name], dtype=dtype)
+        return cls(arrays)

@@ -136,12 +136,12 @@ def test_enthalpy_method_temperature_and_transitions():
     cp = np.array([cl, cl, cs, cs, cs])
     Tn = np.zeros(5)
     ph_off = ph.copy()
-    phase_change.update(enth, Tn, ph, v, k, cp, tm, L, 0.3, cs, 0.17, cl, True)
+    phase_change.update(enth, Tn, ph, v, k, cp, phase_change.Material(tm, L, 0.3, cs, 0.17, cl, True))
     assert list(ph) == [LIQUID, SOLID, SOLID, LIQUID, LIQUID]
     assert np.all(v[1] == 0) and np.all(v[3] == 0) and np.all(v[0] == 1)
     assert k[1] == 0.3 and cp[1] == cs and k[3] == 0.17 and cp[3] == cl
     assert Tn[0] == tm and Tn[2] == tm
-    phase_change.update(enth, Tn, ph_off, np.ones((5, 3)), k, cp, tm, L, 0.3, cs, 0.17, cl, False)
+    phase_change.update(enth, Tn, ph_off, np.ones((5, 3)), k, cp, phase_change.Material(tm, L, 0.3, cs, 0.17, cl, False))
     assert list(ph_off) == [LIQUID, SOLID, SOLID, SOLID, SOLID]   # no melting when switched off
 
 
@@ -174,7 +174,7 @@ def test_film_front_metrics():
                 pts.append(s_along * down + np.array([0.0, y0 + j * dx, 0.0]))
     pts.append(0.05 * down)                            # a lone splashed particle far ahead: ignored
     x = np.array(pts)
-    st = ParticleState.block(x, phase=LIQUID, m=1.0, rho=847.0, mu=0.01, T=80.0)
+    st = ParticleState.block(x, {"phase": LIQUID, "m": 1.0, "rho": 847.0, "mu": 0.01, "T": 80.0})
     m = analysis.film_monitor(cfg, st)
     assert abs(m["front_position"] - (0.020 - dx)) <= dx   # the front is resolved to a particle spacing
     assert m["front_width"] == pytest.approx(6e-3 + 3 * dx, abs=1e-9)

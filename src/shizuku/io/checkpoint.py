@@ -37,4 +37,4 @@ def read(path: Path) -> tuple[ParticleState, dict]:
             raise CaseError(f"checkpoint {str(path)!r} has format version {meta.get('format_version')}, this shizuku "
                             f"reads version {FORMAT_VERSION}: resume it with the shizuku that wrote it, or rerun.")
         arrays = {k: np.ascontiguousarray(f["particles"][k][...]) for k in f["particles"]}
-    return ParticleState(**arrays), meta
+    return ParticleState(arrays), meta

@@ -25,6 +25,7 @@ quadrics in triangle meshes").
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
@@ -108,11 +109,21 @@ def graph_principal_curvatures(c1, c2, c3, c4, c5):
     return 0.5 * (tr + r), 0.5 * (tr - r)
 
 
+class Fit(NamedTuple):
+    """The quadric fits' results, per surface particle (:func:`fit_curvatures`)."""
+
+    k1: np.ndarray       # (S,) larger principal curvature [1/m]
+    k2: np.ndarray       # (S,) smaller principal curvature [1/m]
+    height: np.ndarray   # (S,) c0, the fitted surface's height above the particle along its normal [m]
+    nfit: np.ndarray     # (S, 3) unit normal of the fitted graph at the particle
+    ok: np.ndarray       # (S,) bool: enough neighbours for a well-posed fit
+
+
 @njit(parallel=True, fastmath=True, cache=True)
-def fit_curvatures(xs, ns, start, nbr, r_fit, box, delta, k1, k2, height, nfit, ok):
+def fit_curvatures(xs, ns, P, r_fit, box, delta, out):
     """Quadric-fit principal curvatures of the surface particles whose positions and unit normals
-    are ``xs`` and ``ns`` (the subset only, contiguous, in the numbering of its lists
-    ``start``/``nbr``).  Writes k1, k2 (subset order),
+    are ``xs`` and ``ns`` (the subset only, contiguous, in the numbering of its lists ``P``,
+    records.Pairs).  Writes into ``out`` (:class:`Fit`, subset order) k1, k2,
     height (c0: the fitted surface's height above the particle along its normal [m]; negative
     where the particle sticks out of the surface of its neighbours), nfit (the unit normal of the
     fitted graph at the particle, (-c1 t1 - c2 t2 + n) / |.|: the surface's own normal where the
@@ -127,6 +138,13 @@ def fit_curvatures(xs, ns, start, nbr, r_fit, box, delta, k1, k2, height, nfit, 
     given weight 0 instead of being skipped past the sums: without that branch LLVM vectorises
     the loop, 1.24 -> 0.715 ms (2.46 -> 1.42 ms on 1 thread; the same state, best of 5 x 20;
     the curvatures agree to 2e-15 relative, the same fits well posed)."""
+    start = P.start   # (locals: records.py)
+    nbr = P.nbr
+    k1 = out.k1
+    k2 = out.k2
+    height = out.height
+    nfit = out.nfit
+    ok = out.ok
     r2f = r_fit * r_fit
     m = xs.shape[0]
     chunks = min(m, 64)

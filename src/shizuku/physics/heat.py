@@ -287,6 +287,7 @@ class HeatTransfer:
             phase_change.update_single_phase(s.enthalpy, s.T, s.phase, s.cp)
         else:
             pc = self.pc
-            phase_change.update(s.enthalpy, s.T, s.phase, s.v, s.k, s.cp, pc.melting_point_C, pc.latent_heat,
-                                pc.solid_conductivity, pc.solid_specific_heat, self.k_liquid, self.c_liquid,
-                                pc.melting)
+            mat = phase_change.Material(float(pc.melting_point_C), float(pc.latent_heat),
+                                        float(pc.solid_conductivity), float(pc.solid_specific_heat),
+                                        float(self.k_liquid), float(self.c_liquid), bool(pc.melting))
+            phase_change.update(s.enthalpy, s.T, s.phase, s.v, s.k, s.cp, mat)

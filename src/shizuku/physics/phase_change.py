@@ -20,6 +20,8 @@ liquid and solid may differ in conductivity and specific heat.  A particle that 
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit, prange
 
@@ -53,12 +55,30 @@ def next_phase(phase, h, latent):
     return phase
 
 
-@njit(parallel=True, fastmath=True, cache=True)
-def update(enthalpy, T, phase, v, k, cp, t_melt, latent, k_solid, c_solid, k_liquid, c_liquid, melting):
-    """Phase and temperature of every liquid and solid particle from its enthalpy (in place).
+class Material(NamedTuple):
+    """The two phases' constants of the enthalpy method."""
 
-    ``melting`` = False keeps solids solid whatever their enthalpy (the paper: solidification only).
-    Returns nothing; :func:`count_changes` reports how many changed."""
+    t_melt: float     # melting point [degC]
+    latent: float     # latent heat L [J/kg]
+    k_solid: float    # conductivity of the solid [W/(m K)]
+    c_solid: float    # specific heat of the solid [J/(kg K)]
+    k_liquid: float   # conductivity of the liquid [W/(m K)]
+    c_liquid: float   # specific heat of the liquid [J/(kg K)]
+    melting: bool     # False keeps solids solid whatever their enthalpy (the paper: solidification only)
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def update(enthalpy, T, phase, v, k, cp, mat):
+    """Phase and temperature of every liquid and solid particle from its enthalpy (in place);
+    ``mat``: :class:`Material`.  A particle that changes phase stops and takes the new phase's
+    conductivity and specific heat."""
+    t_melt = mat.t_melt
+    latent = mat.latent
+    k_solid = mat.k_solid
+    c_solid = mat.c_solid
+    k_liquid = mat.k_liquid
+    c_liquid = mat.c_liquid
+    melting = mat.melting
     for a in prange(enthalpy.shape[0]):
         ph = phase[a]
         if ph == WALL:

@@ -34,12 +34,14 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
 
 from ..kernels import lattice_moments, pair_vector, sigma3d, w
 from ..neighbors import ClusterRoots, build_lists, sort_order
+from ..records import Pairs, fields
 from ..state import LIQUID
 from . import curvature, wetting
 
@@ -103,17 +105,37 @@ def smooth_on_surface(xs, start, nbr, h, sigma, box, kappa_raw, okf, kappa):
         kappa[i] = ksum / wsum if wsum > 0.0 else 0.0
 
 
+class Curvature(NamedTuple):
+    """The surface's curvature as the CSF force reads it (:func:`csf_acceleration`)."""
+
+    kappa: np.ndarray       # (N,) smoothed total curvature of the surface particles, 0 elsewhere [1/m]
+    is_surf: np.ndarray     # (N,) bool: liquid free-surface particle
+    kappa_bump: np.ndarray  # (N,) the particle's own bump curvature -4 c0 / dx^2 (surface particles) [1/m]
+    grad_c: np.ndarray      # (N, 3) grad C = sum_b V_b grad_a W_ab (surface.SurfaceFields) [1/m]
+
+
 @njit(parallel=True, fastmath=True, cache=True)
-def csf_acceleration(x, rho, start, nbr, idx, h, sigma, box, gamma, s0, kappa_p, is_surf, kappa_own, grad_c,
-                     kappa_band, acc):
+def csf_acceleration(F, P, idx, K, cv, gamma, s0, kappa_band, acc):
     """acc_a = gamma kappa_a grad C_a / (s0 rho_a) for the liquid particles ``idx`` within 2h of a
     surface particle (surface.surface_band <= 1: elsewhere kappa_a has no term and acc_a = 0);
-    kappa_a from the surface particles within 2h (kappa_p, valid where is_surf, 0 elsewhere).
-    ``grad_c``: grad C_a = sum_b V_b grad_a W_ab with walls and solids counted (perfect wetting),
+    kappa_a from the surface particles within 2h (``cv``: :class:`Curvature`; cv.kappa valid
+    where cv.is_surf, 0 elsewhere) plus the particle's own bump curvature.
+    ``cv.grad_c``: grad C_a = sum_b V_b grad_a W_ab with walls and solids counted (perfect wetting),
     as the free-surface detection formed it at these positions (surface.renormalisation).  The
     surface particles' weights are summed as W_ab * [b is a surface particle], a float mask, not
     behind a test of is_surf[b] in the loop (which kept it from vectorising), and the distance
     is not tested (W is 0 beyond the support, kernels.w)."""
+    x = F.x   # (locals: records.py)
+    rho = F.rho
+    start = P.start
+    nbr = P.nbr
+    h = K.h
+    sigma = K.sigma
+    box = K.box
+    kappa_p = cv.kappa
+    is_surf = cv.is_surf
+    kappa_own = cv.kappa_bump
+    grad_c = cv.grad_c
     n = x.shape[0]
     surf_w = np.empty(n)
     for a in prange(n):
@@ -210,16 +232,18 @@ def remove_net_force(acc, m, phase, start, nbr, root, idx, walls_near=True):
 class SurfaceTension:
     """Per-run settings and work arrays of the surface-tension force (no global state)."""
 
-    def __init__(self, gamma: float, dx: float, h_over_dx: float, fit_radius: float, lo, hi, periodic,
-                 box, tension: bool = True, wetting_mode: str = "perfect", contact_angle_deg: float = 90.0):
-        self.gamma = gamma
-        self.wetting = wetting.make(wetting_mode, contact_angle_deg, dx)
-        self.tension = tension
-        self.dx = dx
-        self.r_fit = fit_radius * dx
-        self.s0 = flat_surface_integral(h_over_dx)
+    def __init__(self, cfg, lo, hi, box):
+        """From the case (config.Config: surface_tension, numerics, domain) and the run's domain
+        bounds ``lo``, ``hi`` [m] and periodic ``box``."""
+        st, num = cfg.surface_tension, cfg.numerics
+        self.gamma = st.coefficient
+        self.wetting = wetting.make(st.wetting, st.contact_angle_deg, num.dx)
+        self.tension = st.tension
+        self.dx = num.dx
+        self.r_fit = st.fit_radius * num.dx
+        self.s0 = flat_surface_integral(num.h_over_dx)
         self.lo, self.hi = np.asarray(lo, float), np.asarray(hi, float)
-        self.periodic = tuple(bool(p) for p in periodic)
+        self.periodic = tuple(bool(p) for p in cfg.domain.periodic)
         self.box = box
         self.kappa = None          # (N,) smoothed total curvature on surface particles, 0 elsewhere
         self.kappa1 = None
@@ -246,13 +270,11 @@ class SurfaceTension:
             return
         idx, sl, xs = subset_lists(s.x, idx, self.r_fit, self.lo, self.hi, self.periodic, self.box, self._fit_cap)
         self._fit_cap = sl.max_count
-        k1 = np.zeros(idx.size)
-        k2 = np.zeros(idx.size)
-        c0 = np.zeros(idx.size)
-        nfit = np.zeros((idx.size, 3))
-        ok = np.zeros(idx.size, np.bool_)
-        curvature.fit_curvatures(xs, np.ascontiguousarray(ws.normal[idx]), sl.start, sl.nbr, self.r_fit, self.box,
-                                 0.5 * self.dx, k1, k2, c0, nfit, ok)
+        fit = curvature.Fit(np.zeros(idx.size), np.zeros(idx.size), np.zeros(idx.size), np.zeros((idx.size, 3)),
+                            np.zeros(idx.size, np.bool_))
+        curvature.fit_curvatures(xs, np.ascontiguousarray(ws.normal[idx]), Pairs(sl.start, sl.nbr), self.r_fit,
+                                 self.box, 0.5 * self.dx, fit)
+        k1, k2, c0, nfit, ok = fit
         if self.wetting is not None:
             self.normal_fit[idx] = nfit
             self.fit_ok[idx] = ok
@@ -276,8 +298,8 @@ class SurfaceTension:
         is_surf = (ws.surface != 0) & (s.phase == LIQUID)
         # (the band below the surface: the liquid within 2h of a surface particle)
         shell = ws.liquid[ws.band[ws.liquid] <= 1]
-        csf_acceleration(s.x, s.rho, near.start, near.nbr, shell, par.h, par.kernel.sigma, par.box, self.gamma, self.s0,
-                         self.kappa, is_surf, self.kappa_bump, ws.grad_c, self.kappa_band, ws.a_tension)
+        cv = Curvature(self.kappa, is_surf, self.kappa_bump, ws.grad_c)
+        csf_acceleration(fields(s), near, shell, par.kernel, cv, self.gamma, self.s0, self.kappa_band, ws.a_tension)
         if not any(self.periodic):   # (a body closed through a periodic face is left alone)
             root = self._clusters.roots(s.x, near.start, near.nbr, s.phase == LIQUID, 2.0 * par.h, par.box, s.id)
             remove_net_force(ws.a_tension, s.m, s.phase, nl.start, nl.nbr, root, ws.liquid, ws.near_walls.shape[0] > 0)

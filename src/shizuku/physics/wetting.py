@@ -35,11 +35,13 @@ only sets how fast the line moves, not where it stops (f = 0 there).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
 
 from ..kernels import pair_vector, w
+from ..records import Pairs, fields
 from ..state import LIQUID
 
 LINE_DISTANCE = 1.5   # dx: a contact-line particle's nearest wall particle is closer than this
@@ -53,11 +55,49 @@ def young_force(gamma, cos_e, cos_d):
     return gamma * (cos_e - cos_d)
 
 
+class Young(NamedTuple):
+    """The contact-line force's constants."""
+
+    gamma: float   # surface tension coefficient [N/m]
+    cos_e: float   # cos theta_e, the static contact angle's
+    dx: float      # the length of contact line a particle stands for [m]
+
+
+class SurfaceFit(NamedTuple):
+    """What the contact-line force reads of the surface (surface_tension.SurfaceTension)."""
+
+    is_surf: np.ndarray   # (N,) bool: liquid free-surface particle
+    nfit: np.ndarray      # (N, 3) unit normal of the fitted quadric (surface particles)
+    fit_ok: np.ndarray    # (N,) bool: the fit was well posed
+
+
+class ContactLine(NamedTuple):
+    """The contact line's state after a step (diagnostics)."""
+
+    cos_d: np.ndarray     # (N,) cos theta_d on contact-line particles, else 0
+    on_line: np.ndarray   # (N,) int8: 1 on contact-line particles, else 0
+
+
 @njit(parallel=True, fastmath=True, cache=True)
-def contact_line_acceleration(x, m, phase, start, nbr, h, sigma, box, is_surf, nfit, fit_ok, gamma, cos_e,
-                              dx, acc, cos_d, on_line):
-    """acc_a += gamma (cos theta_e - cos theta_d) t dx / m_a on contact-line particles; writes
-    cos theta_d and on_line (1 on contact-line particles, else 0)."""
+def contact_line_acceleration(F, P, K, fit, young, acc, line):
+    """acc_a += gamma (cos theta_e - cos theta_d) t dx / m_a on contact-line particles (``fit``:
+    :class:`SurfaceFit`, ``young``: :class:`Young`); writes ``line`` (:class:`ContactLine`)."""
+    x = F.x   # (locals: records.py)
+    m = F.m
+    phase = F.phase
+    start = P.start
+    nbr = P.nbr
+    h = K.h
+    sigma = K.sigma
+    box = K.box
+    is_surf = fit.is_surf
+    nfit = fit.nfit
+    fit_ok = fit.fit_ok
+    gamma = young.gamma
+    cos_e = young.cos_e
+    dx = young.dx
+    cos_d = line.cos_d
+    on_line = line.on_line
     n = x.shape[0]
     r2max = 4.0 * h * h
     d2line = (LINE_DISTANCE * dx) ** 2
@@ -120,8 +160,8 @@ class ContactAngle:
         if self.cos_d is None or self.cos_d.shape[0] != s.n:
             self.cos_d = np.zeros(s.n)
             self.on_line = np.zeros(s.n, np.int8)
-        contact_line_acceleration(s.x, s.m, s.phase, nl.start, nl.nbr, par.h, par.kernel.sigma, par.box, is_surf, nfit,
-                                  fit_ok, gamma, self.cos_e, self.dx, acc, self.cos_d, self.on_line)
+        contact_line_acceleration(fields(s), Pairs(nl.start, nl.nbr), par.kernel, SurfaceFit(is_surf, nfit, fit_ok),
+                                  Young(gamma, self.cos_e, self.dx), acc, ContactLine(self.cos_d, self.on_line))
 
 
 def make(mode: str, theta_deg: float, dx: float):
