@@ -54,6 +54,18 @@ def sigma3d(h: float) -> float:
     return INV_PI / h ** 3
 
 
+def w_shape(q: np.ndarray) -> np.ndarray:
+    """The kernel's shape, W / sigma, at q = r / h (numpy arrays; the compiled :func:`w` is the
+    same polynomial): 1 - 3/2 q^2 + 3/4 q^3, 1/4 (2 - q)^3, 0 (module docstring)."""
+    return np.where(q < 1, 1 - 1.5 * q ** 2 + 0.75 * q ** 3, np.where(q < 2, 0.25 * (2 - q) ** 3, 0.0))
+
+
+def dw_dr_shape(q: np.ndarray, h: float) -> np.ndarray:
+    """(dW/dr) / sigma at q = r / h [1/m] (numpy arrays; the compiled :func:`dw_over_r` times r):
+    (-3 q + 9/4 q^2) / h, -3/4 (2 - q)^2 / h, 0."""
+    return np.where(q < 1, (-3 * q + 2.25 * q * q) / h, np.where(q < 2, -0.75 * (2 - q) ** 2 / h, 0.0))
+
+
 def lattice_sum(h_over_dx: float) -> float:
     """S = sum over a full cubic lattice of W dx^3 (see :func:`lattice_moments`)."""
     return lattice_moments(h_over_dx)[0]
@@ -72,7 +84,7 @@ def lattice_moments(h_over_dx: float) -> tuple[float, float, float]:
     X, Y, Z, r, f = _lattice_neighbourhood(h_over_dx)
     hh = h_over_dx
     q = r / hh
-    wq = INV_PI / hh ** 3 * np.where(q < 1, 1 - 1.5 * q ** 2 + 0.75 * q ** 3, np.where(q < 2, 0.25 * (2 - q) ** 3, 0.0))
+    wq = INV_PI / hh ** 3 * w_shape(q)
     S = float(wq.sum())
     K = float(-(f * Z ** 2).sum())
     L = float(-(f * r ** 2 / (r ** 2 + 0.01 * hh * hh) * Z ** 2).sum())
@@ -101,7 +113,7 @@ def _lattice_neighbourhood(h_over_dx: float):
     r = np.sqrt(X ** 2 + Y ** 2 + Z ** 2)
     hh = h_over_dx
     q = r / hh
-    dw = INV_PI / hh ** 3 * np.where(q < 1, (-3 * q + 2.25 * q * q) / hh, np.where(q < 2, -0.75 * (2 - q) ** 2 / hh, 0.0))
+    dw = INV_PI / hh ** 3 * dw_dr_shape(q, hh)
     return X, Y, Z, r, np.where(r > 0, dw / np.where(r > 0, r, 1.0), 0.0)
 
 

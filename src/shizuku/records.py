@@ -12,12 +12,12 @@ and writes through its arrays change the arrays it was built from.
 * :class:`Fields` — the particle arrays the step's passes read and write (state.ParticleState);
 * :class:`Sets` — the step's index sets and per-particle masks (walls.py).
 
-A kernel reads each field it uses into a local name at its top, before any loop, one field a
-statement (``rho = F.rho``; not a tuple assignment), and uses only those names: with
-``parallel=True`` numba drops writes through a record's field inside a ``prange`` body, and
-through names bound by a tuple assignment from fields (numba issues #7135 and #10338, open in
-numba 0.68); and fields read inside a loop compile to another summation order under fastmath
-than the same arrays passed as arguments.
+A kernel reads the fields it uses into local names at its top, before any loop, and uses only
+those names: records it only reads may be unpacked (``start, nbr = P``), but an array it writes
+is bound with a statement of its own (``rho = F.rho``).  With ``parallel=True`` numba drops
+writes through a record's field inside a ``prange`` body, and through names bound by a tuple
+assignment from fields (numba issues #7135 and #10338, open in numba 0.68); and fields read
+inside a loop compile to another summation order under fastmath than locals do.
 
 Records of one physical term (the position correction's settings, say) live in its module.
 """

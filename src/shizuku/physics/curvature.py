@@ -138,8 +138,7 @@ def fit_curvatures(xs, ns, P, r_fit, box, delta, out):
     given weight 0 instead of being skipped past the sums: without that branch LLVM vectorises
     the loop, 1.24 -> 0.715 ms (2.46 -> 1.42 ms on 1 thread; the same state, best of 5 x 20;
     the curvatures agree to 2e-15 relative, the same fits well posed)."""
-    start = P.start   # (locals: records.py)
-    nbr = P.nbr
+    start, nbr = P   # (locals: records.py)
     k1 = out.k1
     k2 = out.k2
     height = out.height

@@ -41,11 +41,8 @@ def density_at(x, m, P, K, a):
     """rho_a = m_a W(0) + sum_b m_b W_ab over a's neighbour list in ``P`` (records.Pairs; kernel
     constants ``K``, records.Kernel) (eq. 1).  No test of the distance: W is 0 beyond the support
     by itself (kernels.w), so list entries past it add 0."""
-    start = P.start   # (locals: records.py)
-    nbr = P.nbr
-    h = K.h
-    sigma = K.sigma
-    box = K.box
+    start, nbr = P   # (locals: records.py)
+    h, sigma, _, _, box = K
     s = density_pair(m[a], 0.0, h, sigma)
     for k in range(start[a], start[a + 1]):
         b = nbr[k]

@@ -92,11 +92,8 @@ def ghost_temperature(F, T, wall_fixed, P, K, out):
     fixed-temperature wall particles (T_s where no material is near)."""
     x = F.x   # (locals: records.py)
     phase = F.phase
-    start = P.start
-    nbr = P.nbr
-    h = K.h
-    sigma = K.sigma
-    box = K.box
+    start, nbr = P
+    h, sigma, _, _, box = K
     r2max = 4.0 * h * h
     for a in prange(x.shape[0]):
         out[a] = T[a]
@@ -130,11 +127,8 @@ def enthalpy_row(x, m, th, C, P, K, a, harmonic):
     cap = C.cap
     dif = C.dif
     conducts = C.conducts
-    start = P.start
-    nbr = P.nbr
-    h = K.h
-    sigma_v = K.sigma_v
-    box = K.box
+    start, nbr = P
+    h, _, _, sigma_v, box = K
     rho_a = rho_n[a]
     ka = k[a]
     ta = T[a]

@@ -78,7 +78,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
-from ..kernels import dw_over_r, pair_vector, w
+from ..kernels import dw_dr_shape, dw_over_r, pair_vector, w
 from ..neighbors import trim_lists
 from ..records import Pairs
 from ..state import LIQUID
@@ -131,12 +131,8 @@ def density_row(x, m, P, K, liquid_w, a, inv_rho0_2, all_liquid):
     beyond the support by themselves (kernels.w).  ``all_liquid`` (a constant at each call, so
     that the compiled loop keeps one variant): every neighbour of a is liquid, so neither
     ``liquid_w`` is read nor the wall sums formed (the same D to round-off)."""
-    start = P.start   # (locals: records.py)
-    nbr = P.nbr
-    h = K.h
-    sigma = K.sigma
-    sigma_g = K.sigma_g
-    box = K.box
+    start, nbr = P   # (locals: records.py)
+    h, sigma, sigma_g, _, box = K
     rho_a = m[a] * w(0.0, h, sigma)
     gx = 0.0   # sum_b m_b grad W_ab, all neighbours
     gy = 0.0
@@ -271,11 +267,8 @@ def shift_sum(x, m, P, K, a, coef, equal_masses):
     """sum_b m_b (c_a + c_b) (dW/dr)/r (x_a - x_b) over the row of a (:func:`shift_vectors`);
     ``equal_masses`` (a constant in each compiled loop): the sum without m_b, which the caller
     multiplies by the common mass."""
-    start = P.start   # (locals: records.py)
-    nbr = P.nbr
-    h = K.h
-    sigma_g = K.sigma_g
-    box = K.box
+    start, nbr = P   # (locals: records.py)
+    h, _, sigma_g, _, box = K
     sx = 0.0
     sy = 0.0
     sz = 0.0
@@ -625,7 +618,7 @@ def lattice_diagonal(h: float, dx: float, sigma_g: float, m: float, rho0: float)
     r = np.sqrt(X ** 2 + Y ** 2 + Z ** 2).ravel()
     r = r[(r > 0) & (r < 2 * h)]
     q = r / h
-    dwdr = sigma_g * np.where(q < 1, (-3 * q + 2.25 * q * q) / h, -0.75 * (2 - q) ** 2 / h)
+    dwdr = sigma_g * dw_dr_shape(q, h)
     return float(m / rho0 ** 2 * np.sum(m * dwdr ** 2))
 
 

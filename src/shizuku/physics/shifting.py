@@ -80,12 +80,8 @@ def shift_vectors(F, P, idx, K, sh, band, normal, out):
     m = F.m
     rho = F.rho
     phase = F.phase
-    start = P.start
-    nbr = P.nbr
-    h = K.h
-    sigma = K.sigma
-    sigma_g = K.sigma_g
-    box = K.box
+    start, nbr = P
+    h, sigma, sigma_g, _, box = K
     rho0 = sh.rho0
     w_dx = sh.w_dx
     coeff = sh.coeff

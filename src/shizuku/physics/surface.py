@@ -98,11 +98,8 @@ def renormalisation_row(x, m, P, K, vol, a, with_p, coef):
     sum) over a's list, then lambda_a and n_a (Marrone et al. eqs. 3 and 5).  Returns
     (lambda_a, n_a, grad C_a, the predictor's sum) as scalars.  Inlined with ``with_p`` a
     constant, so that the loop of each variant carries only its own sums."""
-    start = P.start   # (locals: records.py)
-    nbr = P.nbr
-    h = K.h
-    sigma_g = K.sigma_g
-    box = K.box
+    start, nbr = P   # (locals: records.py)
+    h, _, sigma_g, _, box = K
     b00 = 0.0
     b01 = 0.0
     b02 = 0.0
@@ -219,10 +216,8 @@ def classify(x, phase, P, idx, K, out):
     """out.surface_a = 1 for free-surface liquid particles (lambda thresholds plus the umbrella
     test, eq. 6), over the liquid particles ``idx``; 0 for the others."""
     n = x.shape[0]
-    start = P.start   # (locals: records.py)
-    nbr = P.nbr
-    h = K.h
-    box = K.box
+    start, nbr = P   # (locals: records.py)
+    h, _, _, _, box = K
     lam = out.lam
     normal = out.normal
     surface = out.surface
@@ -272,10 +267,8 @@ _NO_GRAD = np.zeros((0, 3))
 
 @njit(parallel=True, cache=True)
 def _band_hop(x, phase, P, K, hop, band):
-    start = P.start   # (locals: records.py)
-    nbr = P.nbr
-    h = K.h
-    box = K.box
+    start, nbr = P   # (locals: records.py)
+    h, _, _, _, box = K
     r2max = 4.0 * h * h
     for a in prange(x.shape[0]):
         if phase[a] != LIQUID or band[a] != FAR:

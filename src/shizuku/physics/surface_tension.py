@@ -39,7 +39,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
-from ..kernels import lattice_moments, pair_vector, sigma3d, w
+from ..kernels import dw_dr_shape, lattice_moments, pair_vector, sigma3d, w
 from ..neighbors import ClusterRoots, build_lists, sort_order
 from ..records import Pairs, fields
 from ..state import LIQUID
@@ -64,7 +64,7 @@ def flat_surface_integral(h_over_dx: float) -> float:
             dz = za - zb
             r = np.sqrt(X ** 2 + Y ** 2 + dz ** 2)
             q = r / hh
-            dw = np.where(q < 1, (-3 * q + 2.25 * q * q) / hh, np.where(q < 2, -0.75 * (2 - q) ** 2 / hh, 0.0))
+            dw = dw_dr_shape(q, hh)
             f = np.where(r > 0, dw / np.where(r > 0, r, 1.0), 0.0) * sigma3d(hh) / K
             gz += float(np.sum(f * dz))
         total += abs(gz)
@@ -127,11 +127,8 @@ def csf_acceleration(F, P, idx, K, cv, gamma, s0, kappa_band, acc):
     is not tested (W is 0 beyond the support, kernels.w)."""
     x = F.x   # (locals: records.py)
     rho = F.rho
-    start = P.start
-    nbr = P.nbr
-    h = K.h
-    sigma = K.sigma
-    box = K.box
+    start, nbr = P
+    h, sigma, _, _, box = K
     kappa_p = cv.kappa
     is_surf = cv.is_surf
     kappa_own = cv.kappa_bump

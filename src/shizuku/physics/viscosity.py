@@ -104,11 +104,8 @@ def apply_viscosity(F, P, idx, K, visc, dt, acc, vg, q):
     m = F.m
     mu = F.mu
     rho = F.rho
-    start = P.start
-    nbr = P.nbr
-    h = K.h
-    sigma_v = K.sigma_v
-    box = K.box
+    start, nbr = P
+    h, _, _, sigma_v, box = K
     mcg = visc.mcg
     xi = visc.xi
     particle_volumes(m, rho, q)

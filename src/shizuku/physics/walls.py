@@ -20,11 +20,8 @@ def extrapolation_row(x, P, K, liquid_w, a, q, body, out, vector):
     """One wall row of :func:`extrapolate_from_liquid` over the pairs ``P`` (records.Pairs) with
     the kernel ``K`` (records.Kernel); ``vector``: q has 3 columns (else 1), a constant in each
     compiled loop (:func:`_extrapolation_pass`), so that it carries only its own sums."""
-    start = P.start   # (locals: records.py)
-    nbr = P.nbr
-    h = K.h
-    sigma = K.sigma
-    box = K.box
+    start, nbr = P   # (locals: records.py)
+    h, sigma, _, _, box = K
     a0 = 0.0   # scalar accumulators: no allocation in the hot loop
     a1 = 0.0
     a2 = 0.0

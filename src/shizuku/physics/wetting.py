@@ -85,11 +85,8 @@ def contact_line_acceleration(F, P, K, fit, young, acc, line):
     x = F.x   # (locals: records.py)
     m = F.m
     phase = F.phase
-    start = P.start
-    nbr = P.nbr
-    h = K.h
-    sigma = K.sigma
-    box = K.box
+    start, nbr = P
+    h, sigma, _, _, box = K
     is_surf = fit.is_surf
     nfit = fit.nfit
     fit_ok = fit.fit_ok
