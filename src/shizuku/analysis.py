@@ -14,6 +14,7 @@ from numba import njit
 
 from .kernels import lattice_sum, sigma3d, w
 from .neighbors import connected_components
+from .physics import wetting
 from .physics.phase_change import solid_fraction_by_enthalpy
 from .state import LIQUID, SOLID, WALL, ParticleState
 
@@ -399,7 +400,7 @@ def sessile(cfg, s: ParticleState, t: float, diag: dict | None = None, initial: 
     """Final contact angle against surface_tension.contact_angle_deg: at the end and averaged
     over the last quarter of the run (the drop may still oscillate a little)."""
     out = sessile_monitor(cfg, s)
-    target = cfg.surface_tension.contact_angle_deg if cfg.surface_tension.wetting == "contact-angle" else math.nan
+    target = cfg.surface_tension.contact_angle_deg if wetting.MODES.name(cfg.surface_tension.wetting) == "Huber2016" else math.nan
     out["contact_angle_target"] = target
     out["contact_angle_error"] = out["contact_angle"] - target
     if diag and diag.get("time"):

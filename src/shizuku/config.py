@@ -20,8 +20,22 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .errors import CaseError
+from .physics import heat as _heat
+from .physics import pressure_correction as _correction
+from .physics import shifting as _shifting
+from .physics import viscosity as _viscosity
+from .physics import wetting as _wetting
 
 Vec3 = tuple[float, float, float]
+
+# the allowed names of each variant, from its registry (registry.py)
+ViscousOperator = _viscosity.OPERATORS.literal()
+CorrectionMethod = _correction.METHODS.literal()
+Acceleration = _correction.ACCELERATIONS.literal()
+WarmStartRegion = _correction.WARM_START_REGIONS.literal()
+ShiftingMethod = _shifting.METHODS.literal("none")
+WettingMode = _wetting.MODES.literal()
+ConductionForm = _heat.FORMS.literal()
 
 
 def _f(default, unit: str, doc: str, **kw):
@@ -47,9 +61,9 @@ class NumericsSection(_Section):
     dx: float = _f(1.0e-3, "m", "initial particle spacing (cubic lattice)", gt=0.0)
     h_over_dx: float = _f(1.2, "-", "smoothing length h in units of dx; kernel support is 2h", ge=1.0, le=2.0)
     wall_layers: int = _f(0, "-", "wall particle layers; 0 = enough to fill the kernel support, ceil(2h/dx)", ge=0, le=8)
-    viscous_operator: Literal["morris", "monaghan"] = _f(
-        "morris", "-", "viscous term: 'morris' (the paper's eq. 2, Morris et al. 1997: a discrete mu lap v) or 'monaghan' "
-        "(Monaghan-Cleary-Gingold, along the line of centres: the same inside the liquid, but it dissipates the "
+    viscous_operator: ViscousOperator = _f(
+        "morris", "-", "viscous term: 'Morris1997' or 'morris' (the paper's eq. 2, Morris et al. 1997: a discrete mu "
+        "lap v) or 'Cleary1998' or 'monaghan' (Monaghan-Cleary-Gingold, along the line of centres: the same inside the liquid, but it dissipates the "
         "physical 2 mu e:e where the flow is irrotational at a free surface, e.g. a drop's shape oscillation, which "
         "the Morris form damps at half the rate)")
     morris_fraction: float = _f(0.0, "-", "with viscous_operator = 'monaghan': the share of the Morris form blended in "
@@ -71,23 +85,23 @@ class TimeSection(_Section):
 
 
 class SolverSection(_Section):
-    method: Literal["particle-diagonal", "uniform-diagonal"] = _f(
+    method: CorrectionMethod = _f(
         "particle-diagonal", "-",
-        "position-correction iteration: 'particle-diagonal' (per-particle Jacobi diagonal, as IISPH, "
-        "Ihmsen et al. 2014) or 'uniform-diagonal' (one lattice diagonal for all, as PCISPH, "
+        "position-correction iteration: 'Ihmsen2014' or 'particle-diagonal' (per-particle Jacobi diagonal, as IISPH, "
+        "Ihmsen et al. 2014) or 'Solenthaler2009' or 'uniform-diagonal' (one lattice diagonal for all, as PCISPH, "
         "Solenthaler & Pajarola 2009; closest to the paper's plain iteration)")
     density_tolerance: float = _f(1.0e-3, "-", "converged when max |rho - rho0| / rho0 over compressed or pressurised liquid is below this", gt=0.0, lt=0.5)
     max_iterations: int = _f(100, "-", "iteration cap per step; reaching it is reported in diagnostics", ge=1, le=100000)
     relaxation: float = _f(0.5, "-", "Jacobi relaxation factor omega of the pressure increment (a ceiling: the loop lowers it where the iteration stalls)", gt=0.0, le=1.0)
-    acceleration: Literal["chebyshev", "none"] = _f(
-        "none", "-", "acceleration of the relaxed Jacobi sweeps: 'chebyshev' (Chebyshev semi-iteration on the "
+    acceleration: Acceleration = _f(
+        "none", "-", "acceleration of the relaxed Jacobi sweeps: 'Golub1961' or 'chebyshev' (Chebyshev semi-iteration on the "
         "pressure increments, Golub & Varga 1961, as Wang 2015 for position-based dynamics; the same fixed point in "
         "fewer sweeps) or 'none'")
     spectral_radius: float = _f(
         0.8, "-", "spectral radius of the relaxed Jacobi iteration assumed by the Chebyshev weights (the error's "
         "contraction per plain sweep; too low gives less acceleration, too high overshoots)", gt=0.0, lt=1.0)
     warm_start: bool = _f(False, "-", "incremental projection: apply the previous step's pressure in the predictor and solve only for the increment (fewer sweeps; in the hydrostatic tank the pressure error left inside the tolerance persists and drives slow spurious flow, while inside a drop it keeps the Laplace pressure: the drop cases turn it on; off = the paper's scheme, P rebuilt every step)")
-    warm_start_region: Literal["all", "interior"] = _f(
+    warm_start_region: WarmStartRegion = _f(
         "all", "-", "with warm_start, which liquid carries its pressure into the next step: 'all', or 'interior' "
         "(the free-surface particles and the liquid within one kernel support 2h of them start each step's "
         "correction from P = 0, the liquid deeper down from its previous pressure: the carried surface pressure "
@@ -100,8 +114,8 @@ class SolverSection(_Section):
 
 
 class ShiftingSection(_Section):
-    method: Literal["lind", "none"] = _f(
-        "lind", "-", "particle shifting after each step: 'lind' (Fickian shift down the concentration gradient with "
+    method: ShiftingMethod = _f(
+        "lind", "-", "particle shifting after each step: 'Lind2012' or 'lind' (Fickian shift down the concentration gradient with "
         "Monaghan's anti-clumping term, tangential near the free surface, with a dead zone so that a particle "
         "arrangement that is merely stratified within the density tolerance is left alone; Lind et al. 2012) or 'none'")
     coefficient: float = _f(0.1, "-", "A in the shift dr = -A h^2 grad C", ge=0.0, le=0.5)
@@ -110,9 +124,9 @@ class ShiftingSection(_Section):
 
 class SurfaceTensionSection(_Section):
     coefficient: float = _f(0.0, "N/m", "surface tension gamma of the liquid against its surroundings; 0 = off", ge=0.0)
-    wetting: Literal["perfect", "contact-angle"] = _f(
+    wetting: WettingMode = _f(
         "perfect", "-", "'perfect': wall and solid particles count as liquid in the surface model (the paper's choice); "
-        "'contact-angle': the same, plus Young's unbalanced force gamma (cos theta_e - cos theta) at the contact line "
+        "'Huber2016' or 'contact-angle': the same, plus Young's unbalanced force gamma (cos theta_e - cos theta) at the contact line "
         "(Huber et al. 2016), which drives the angle theta between the liquid surface and the wall to contact_angle_deg")
     contact_angle_deg: float = _f(90.0, "deg", "static (equilibrium) contact angle theta_e measured through the liquid; "
                                   "used with wetting = 'contact-angle'", gt=0.0, lt=180.0)
@@ -135,9 +149,9 @@ class FluidSection(_Section):
 
 class HeatSection(_Section):
     enabled: bool = _f(False, "-", "solve heat conduction (the paper's eq. 3) between liquid, solid and fixed-temperature walls")
-    conduction: Literal["paper", "harmonic"] = _f(
+    conduction: ConductionForm = _f(
         "paper", "-", "pair conductance: 'paper' (eq. 3, the sum of the two diffusivities, times the pair's mean "
-        "volumetric heat capacity so the exchange conserves energy) or 'harmonic' (4 K_a K_b / (K_a + K_b), "
+        "volumetric heat capacity so the exchange conserves energy) or 'Cleary1999' or 'harmonic' (4 K_a K_b / (K_a + K_b), "
         "Cleary & Monaghan 1999, for contacts of different materials)")
 
 

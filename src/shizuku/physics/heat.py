@@ -42,6 +42,7 @@ from numba import njit, prange
 
 from ..kernels import dw_over_r, pair_vector, w
 from ..records import fields, pairs
+from ..registry import Registry
 from ..state import LIQUID, WALL
 from . import phase_change
 from .density import neighbour_density
@@ -208,16 +209,13 @@ def integrate(enthalpy, rate, phase, dt):
             enthalpy[a] += dt * rate[a]
 
 
-# registry: conduction form name -> whether the harmonic conductance is used
-FORMS = {"paper": False, "harmonic": True}
+# registry: conduction form -> whether the harmonic conductance is used (Cleary & Monaghan 1999)
+FORMS = Registry("heat-conduction form", {"paper": False, "Cleary1999": True}, aliases={"harmonic": "Cleary1999"})
 
 
 def conduct(form: str, s, nl, par, wall_fixed: np.ndarray, dt: float, work: np.ndarray, t_ghost: np.ndarray) -> None:
     """Advance the enthalpy of every liquid and solid particle by dt of conduction (in place)."""
-    try:
-        harmonic = FORMS[form]
-    except KeyError:
-        raise ValueError(f"unknown heat-conduction form {form!r}; known: {sorted(FORMS)}") from None
+    harmonic = FORMS[form]
     F = fields(s)
     P = pairs(nl)
     ghost_temperature(F, s.T, wall_fixed, P, par.kernel, t_ghost)
@@ -243,8 +241,7 @@ class HeatTransfer:
 
     def __init__(self, form: str, wall_fixed_by_wall, phase_change_cfg=None, c_liquid: float = 0.0,
                  k_liquid: float = 0.0):
-        if form not in FORMS:
-            raise ValueError(f"unknown heat-conduction form {form!r}; known: {sorted(FORMS)}")
+        FORMS.name(form)   # (an unknown name is refused here)
         self.form = form
         self.fixed = np.asarray(wall_fixed_by_wall, bool)
         self.pc = phase_change_cfg if (phase_change_cfg is not None and phase_change_cfg.enabled) else None

@@ -81,6 +81,7 @@ from numba import njit, prange
 from ..kernels import dw_dr_shape, dw_over_r, pair_vector, w
 from ..neighbors import trim_lists
 from ..records import Pairs
+from ..registry import Registry
 from ..state import LIQUID
 from .density import density_at, neighbour_density
 from .walls import extrapolate_from_liquid, liquid_beside_walls
@@ -622,36 +623,32 @@ def lattice_diagonal(h: float, dx: float, sigma_g: float, m: float, rho0: float)
     return float(m / rho0 ** 2 * np.sum(m * dwdr ** 2))
 
 
-# registry: method name -> whether the diagonal is per particle
-METHODS = {"particle-diagonal": True, "uniform-diagonal": False}
+# registry: method -> whether the diagonal is per particle (Ihmsen et al. 2014, IISPH) or one for
+# all (Solenthaler & Pajarola 2009, PCISPH)
+METHODS = Registry("position-correction method", {"Ihmsen2014": True, "Solenthaler2009": False},
+                   aliases={"particle-diagonal": "Ihmsen2014", "uniform-diagonal": "Solenthaler2009"})
 
+# registry: acceleration -> whether the sweeps are Chebyshev-accelerated (chebyshev_increments;
+# Golub & Varga 1961)
+ACCELERATIONS = Registry("position-correction acceleration", {"Golub1961": True, "none": False},
+                         aliases={"chebyshev": "Golub1961"})
 
-# registry: acceleration name -> whether the sweeps are Chebyshev-accelerated (chebyshev_increments)
-ACCELERATIONS = {"chebyshev": True, "none": False}
-
-# registry: warm-start region name -> the deepest surface.surface_band value whose pressure
-# restarts from zero each step (restart_near_surface), or None: every particle carries its P
-WARM_START_REGIONS = {"all": None, "interior": 1}
-
-
-def _registered(registry: dict, kind: str, name: str):
-    try:
-        return registry[name]
-    except KeyError:
-        raise ValueError(f"unknown {kind} {name!r}; known: {sorted(registry)}") from None
+# registry: warm-start region -> the deepest surface.surface_band value whose pressure restarts
+# from zero each step (restart_near_surface), or None: every particle carries its P
+WARM_START_REGIONS = Registry("warm-start region", {"all": None, "interior": 1})
 
 
 def restart_depth(region: str):
     """The band depth that :func:`restart_near_surface` clears for the registered ``region``."""
-    return _registered(WARM_START_REGIONS, "warm-start region", region)
+    return WARM_START_REGIONS[region]
 
 
 def solver_settings(method: str, acceleration: str, *, rho0: float, g, tol: float, max_iter: int, d_uniform: float,
                     warm_start: bool, spectral_radius: float = 0.0) -> Solver:
     """The :class:`Solver` record of the registered ``method`` (METHODS) and ``acceleration``
     (ACCELERATIONS, with the Chebyshev weights' ``spectral_radius``)."""
-    particle_diagonal = _registered(METHODS, "position-correction method", method)
-    accelerated = _registered(ACCELERATIONS, "position-correction acceleration", acceleration)
+    particle_diagonal = METHODS[method]
+    accelerated = ACCELERATIONS[acceleration]
     return Solver(float(rho0), np.asarray(g, np.float64), float(tol), int(max_iter), bool(particle_diagonal),
                   float(d_uniform), bool(warm_start), float(spectral_radius) if accelerated else 0.0,
                   DIAG_MOVE, TRIM_MARGIN)

@@ -44,6 +44,7 @@ from numba import njit, prange
 from ..kernels import dw_over_r, pair_vector, w
 from ..state import LIQUID
 from .density import neighbour_volumes
+from ..registry import Registry
 from .pressure_correction import apply_shift
 
 R_ANTICLUMP = 0.2
@@ -142,13 +143,9 @@ def lind(F, P, par, ws):
 
 
 # registry: shifting.method -> function(fields, pairs, params, workspace); 'none' = no shift
-METHODS = {"lind": lind}
+METHODS = Registry("shifting method", {"Lind2012": lind}, aliases={"lind": "Lind2012"})
 
 
 def apply(method: str, F, P, par, ws) -> None:
     """Run the registered shifting ``method`` in place (``'none'`` is handled by the caller)."""
-    try:
-        fn = METHODS[method]
-    except KeyError:
-        raise ValueError(f"unknown shifting method {method!r}; known: {sorted(METHODS)} or 'none'") from None
-    fn(F, P, par, ws)
+    METHODS[method](F, P, par, ws)

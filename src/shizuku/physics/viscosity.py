@@ -32,9 +32,13 @@ import numpy as np
 from numba import njit, prange
 
 from ..kernels import dw_over_r, pair_vector
+from ..registry import Registry
 from .walls import extrapolate_from_liquid
 
-OPERATORS = ("morris", "monaghan")
+# registry: operator -> its share of the Monaghan-Cleary-Gingold form, from the morris_fraction
+OPERATORS = Registry("viscous operator", {"Morris1997": lambda morris_fraction: 0.0,
+                                          "Cleary1998": lambda morris_fraction: 1.0 - morris_fraction},
+                     aliases={"morris": "Morris1997", "monaghan": "Cleary1998"})
 
 
 class Viscous(NamedTuple):
@@ -47,9 +51,7 @@ class Viscous(NamedTuple):
 def mcg_weight(operator: str, morris_fraction: float = 0.0) -> float:
     """Share of the Monaghan-Cleary-Gingold form in the viscous term of the registered
     ``operator``: 0 for 'morris', 1 - morris_fraction for 'monaghan'."""
-    if operator not in OPERATORS:
-        raise ValueError(f"unknown viscous operator {operator!r}; known: {list(OPERATORS)}")
-    return 1.0 - morris_fraction if operator == "monaghan" else 0.0
+    return OPERATORS[operator](morris_fraction)
 
 
 @njit(inline="always", fastmath=True, cache=True)

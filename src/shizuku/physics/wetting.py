@@ -42,11 +42,13 @@ from numba import njit, prange
 
 from ..kernels import pair_vector, w
 from ..records import Pairs, fields
+from ..registry import Registry
 from ..state import LIQUID
 
 LINE_DISTANCE = 1.5   # dx: a contact-line particle's nearest wall particle is closer than this
 
-MODES = ("perfect", "contact-angle")
+# registry: wetting mode -> the wetting term's class (None: 'perfect' adds no force), filled below
+MODES: Registry
 
 
 @njit(inline="always", fastmath=True, cache=True)
@@ -161,8 +163,10 @@ class ContactAngle:
                                   Young(gamma, self.cos_e, self.dx), acc, ContactLine(self.cos_d, self.on_line))
 
 
+MODES = Registry("wetting mode", {"perfect": None, "Huber2016": ContactAngle}, aliases={"contact-angle": "Huber2016"})
+
+
 def make(mode: str, theta_deg: float, dx: float):
     """The wetting term of ``mode`` (None for 'perfect', which adds no force)."""
-    if mode not in MODES:
-        raise ValueError(f"unknown wetting mode {mode!r}; known: {list(MODES)}")
-    return ContactAngle(theta_deg, dx) if mode == "contact-angle" else None
+    term = MODES[mode]
+    return None if term is None else term(theta_deg, dx)
