@@ -13,7 +13,7 @@ max(rho/rho0 - 1, 0); a free surface's kernel deficit is not counted) and the
 front position (largest x of the fluid, m).  shizuku runs twice: with the case's defaults
 (``shizuku``) and at DFSPH's time-step cap with a looser tolerance whose density error is still
 below the peers' (``shizuku-matched``, SHIZUKU_SETTINGS below); the table gives each code's ratio
-to both.  Results: ``benchmarks/results/compare.json`` and the table in ``benchmarks/RESULTS.md``.
+to both.  Results: ``benchmarks/results/compare.json``, laid out in docs/performance.md (benchmarks/report.py).
 """
 
 from __future__ import annotations
@@ -30,10 +30,15 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+import report  # noqa: E402
+
+from shizuku.io.provenance import provenance  # noqa: E402
+
 PEERS = HERE / ".peers"
 PRELOAD = "/lib/x86_64-linux-gnu/libGLdispatch.so.0"   # pysplishsplash's GL dispatch, needed on headless Debian
 # SPlisHSPlasH's own DamBreakModel scene (its data/Scenes): the scene behind the peer figures in
-# our issue (6,859 particles at its spacing); 1 m column, 4 x 1.5 x 3 m box (x, depth y, height z)
+# the peer comparison (6,859 particles at its spacing); 1 m column, 4 x 1.5 x 3 m box (x, depth y, height z)
 BOX = (4.0, 1.5, 3.0)           # inside of the closed box [m]
 COLUMN = (1.0, 1.0, 1.0)        # water column in the corner x = 0, y = 0, z = 0 [m]
 NU = 1.0e-6
@@ -67,7 +72,7 @@ sim = Simulation(cfg, None)
 sim.initialise()
 sim.next_output = 1e9
 sim.do_step(T)                     # compile / warm the caches: not timed
-t0, s0, sw0 = sim.t, sim.step, sim.stats["sweeps_total"]
+t0, s0, sw0 = sim.t, sim.step, sim.stats.sweeps_total
 w0 = time.perf_counter()
 while sim.t < T * (1 - 1e-12):
     sim.do_step(T)
@@ -77,7 +82,7 @@ liq = s.phase == 0
 %(helpers)s
 print(json.dumps({"particles": int(liq.sum()), "steps": sim.step - s0, "wall": wall, "sim_time": sim.t - t0,
                   **measure(s, liq, cfg),
-                  "sweeps_mean": (sim.stats["sweeps_total"] - sw0) / max(sim.step - s0, 1)}))
+                  "sweeps_mean": (sim.stats.sweeps_total - sw0) / max(sim.step - s0, 1)}))
 '''
 """shizuku driver: ``setup`` defines T and cfg, ``helpers`` measure(state, liquid mask, cfg) -> dict."""
 
@@ -262,18 +267,6 @@ def splish_scene(dx: float, end_time: float, where: Path, grow: float = 0.5) -> 
     return path
 
 
-def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, Python {platform.python_version()}"
-
-
 def run_one(code: str, py: str, args: list[str], threads: int, env_extra: dict, cwd: Path) -> dict:
     """One run in ``cwd`` (a scratch folder: PySPH writes its db_output there)."""
     env = dict(os.environ, OMP_NUM_THREADS=str(threads), NUMBA_NUM_THREADS=str(threads), **env_extra)
@@ -327,7 +320,7 @@ def common_arguments(ap: argparse.ArgumentParser, out_name: str) -> None:
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--only", nargs="+", default=None, help="subset of codes to run")
     ap.add_argument("--out", type=Path, default=HERE / "results" / out_name)
-    ap.add_argument("--table-only", action="store_true", help="rewrite RESULTS.md from an existing --out JSON")
+    ap.add_argument("--table-only", action="store_true", help="regenerate docs/performance.md from an existing --out JSON")
 
 
 def main() -> None:
@@ -361,44 +354,16 @@ def main() -> None:
         codes = {k: v for k, v in codes.items() if k in args.only}
     results = interleave(codes, args.threads, args.repeats, tmp)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    summary = {"machine": machine(), "dx": args.dx, "end_time": args.end_time, "runs": results}
+    summary = {**provenance(), "dx": args.dx, "end_time": args.end_time,
+               "runs": results}
     args.out.write_text(json.dumps(summary, indent=1) + "\n")
     write_results(summary)
 
 
-BEGIN, END = "<!-- generated: begin -->", "<!-- generated: end -->"
-
-
-def replace_section(path: Path, heading: str, body: str) -> None:
-    """Put ``body`` between the generated-text markers of the section ``heading`` of ``path``.
-
-    Everything else in the file (other sections, the notes written under a table) is kept; a
-    section not yet in the file is appended.  Written to a temporary file, then renamed."""
-    old = path.read_text() if path.exists() else "# Benchmarks\n"
-    block = f"{BEGIN}\n{body.rstrip()}\n{END}"
-    if heading in old:
-        start = old.index(heading) + len(heading)
-        nxt = old.find("\n## ", start)
-        end_sec = len(old) if nxt < 0 else nxt
-        sec = old[start:end_sec]
-        if BEGIN in sec and END in sec:
-            sec = sec[:sec.index(BEGIN)] + block + sec[sec.index(END) + len(END):]
-        else:
-            sec = "\n\n" + block + "\n" + sec
-        text = old[:start] + sec + old[end_sec:]
-    else:
-        text = old.rstrip() + f"\n\n{heading}\n\n{block}\n"
-    tmp = path.with_suffix(".md.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
-
-
 def write_results(summary: dict) -> None:
-    """benchmarks/RESULTS.md: the dam-break table (the notes under it and the other sections kept)."""
-    body = ("Reproduce: `python benchmarks/compare.py` (installs the peers into `benchmarks/.peers` on first use).\n\n"
-            + table(summary) + "\n")
+    """Print the table and regenerate docs/performance.md from the result files (report.py)."""
     print(table(summary))
-    replace_section(HERE / "RESULTS.md", "## 3D dam break against PySPH and SPlisHSPlasH", body)
+    print(f"wrote {report.write()}")
 
 
 def render_table(summary: dict, best: dict, title: str, columns: list[str], ratio_key: str, row,
@@ -425,7 +390,7 @@ def table(summary: dict) -> str:
     """Markdown table: best of the repeats per code and thread count, with ratios to both shizuku rows."""
     return render_table(
         summary, best_runs(summary["runs"]),
-        f"Machine: {summary['machine']}. Dam break, dx = {summary['dx']} m, end time {summary['end_time']} s; "
+        f"Dam break, dx = {summary['dx']} m, end time {summary['end_time']} s; "
         "best of the repeats; wall = time stepping only.",
         ["particles", "steps", "wall [s]", "particle-steps/s", "wall s per simulated s", "shizuku's wall/sim-s ÷ this",
          "shizuku-matched's ÷ this", "compression max / mean", "front [m]", "escaped"], "wall_per_simulated_s",

@@ -29,8 +29,7 @@ wall seconds per simulated second, the merged drop's shape at the end (length al
 collision axis and the width across it, m) and its compression then (max and mean over the drop
 particles of max(rho/rho0 - 1, 0), as in compare.py; not measured in PySPH, whose weakly
 compressible drops sit in a second fluid), so that the physics can be compared too.  Results:
-``benchmarks/results/compare_droplets.json`` and a table in ``benchmarks/RESULTS.md`` (its own
-section; the rest of the file is kept).
+``benchmarks/results/compare_droplets.json``, laid out in docs/performance.md (benchmarks/report.py).
 """
 
 from __future__ import annotations
@@ -46,10 +45,12 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from compare import (COMPRESSION, PRELOAD, SHIZUKU_RUN, SPLISH_RUN, best_runs, common_arguments,  # noqa: E402
-                     ensure_peers, interleave, machine, render_table, replace_section)
+                     ensure_peers, interleave, render_table)
+import report  # noqa: E402
+
+from shizuku.io.provenance import provenance  # noqa: E402
 
 CASE = "droplet-collision"
-SECTION = "## Droplet collision with surface tension against SPlisHSPlasH and PySPH"
 
 
 def case_lattice(work: Path) -> dict:
@@ -258,7 +259,7 @@ def main() -> None:
 
     results = interleave(codes, args.threads, args.repeats, tmp, post)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    summary = {"machine": machine(), "end_time": args.end_time, "case": case, "runs": results}
+    summary = {**provenance(), "end_time": args.end_time, "case": case, "runs": results}
     args.out.write_text(json.dumps(summary, indent=1) + "\n")
     write_results(summary)
 
@@ -268,7 +269,7 @@ def table(summary: dict) -> str:
     c = summary["case"]
     return render_table(
         summary, best_runs(summary["runs"], per_step=True),
-        f"Machine: {summary['machine']}. Droplet collision ({c['n']} drop particles, dx = {c['dx']} m), "
+        f"Droplet collision ({c['n']} drop particles, dx = {c['dx']} m), "
         f"simulated to {summary['end_time']} s (PySPH: its first timed steps); best of the repeats; "
         "wall = time stepping only.",
         ["particles (drops)", "steps", "wall [s]", "particle-steps/s", "drop particle-steps/s",
@@ -284,11 +285,9 @@ def table(summary: dict) -> str:
 
 
 def write_results(summary: dict) -> None:
-    """The table in its own section of benchmarks/RESULTS.md (the rest of the file kept)."""
-    body = ("Reproduce: `python benchmarks/compare_droplets.py` (peers installed as for the dam break).\n\n"
-            + table(summary) + "\n")
+    """Print the table and regenerate docs/performance.md from the result files (report.py)."""
     print(table(summary))
-    replace_section(HERE / "RESULTS.md", SECTION, body)
+    print(f"wrote {report.write()}")
 
 
 if __name__ == "__main__":

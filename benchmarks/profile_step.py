@@ -33,14 +33,14 @@ def main() -> None:
     while sim.t < args.from_time:
         sim.do_step(end)
     sim.stage_times = {}
-    sw0 = sim.stats["sweeps_total"]
+    sw0 = sim.stats.sweeps_total
     t0 = time.perf_counter()
     for _ in range(args.steps):
         sim.do_step(end)
     total = time.perf_counter() - t0
     n = args.steps
     print(f"{cfg.case.name}: {n} steps from t = {sim.t:.4g} s, {sim.n_active} active particles, "
-          f"{(sim.stats['sweeps_total'] - sw0) / n:.2f} sweeps per step")
+          f"{(sim.stats.sweeps_total - sw0) / n:.2f} sweeps per step")
     print(f"{'stage':34s} {'ms/step':>8s}")
     print(f"{'whole step':34s} {1e3 * total / n:8.2f}")
     for label, t in sim.stage_times.items():

@@ -42,13 +42,13 @@ def main() -> None:
     sim.next_output = 1e9
     for _ in range(args.warmup):
         sim.do_step(1e9)
-    t_sim0, sweeps0 = sim.t, sim.stats["sweeps_total"]
+    t_sim0, sweeps0 = sim.t, sim.stats.sweeps_total
     t0 = time.perf_counter()
     for _ in range(args.steps):
         sim.do_step(1e9)
     wall = time.perf_counter() - t0
     n = int((sim.state.phase == 0).sum())
-    sweeps = (sim.stats["sweeps_total"] - sweeps0) / args.steps
+    sweeps = (sim.stats.sweeps_total - sweeps0) / args.steps
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024   # ru_maxrss is in KiB on Linux
     print(json.dumps({
         "case": "dam-break", "dx": dx, "particles": n, "wall_particles": int(sim.state.n - n), "steps": args.steps,

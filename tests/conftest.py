@@ -3,6 +3,16 @@ import pytest
 
 from shizuku.config import config_from_tree
 
+SLOW_FOLDERS = ("validation", "robustness")   # real case files and whole-program runs
+
+
+def pytest_collection_modifyitems(items):
+    """Every test under tests/validation and tests/robustness is ``slow``: ``pytest -m "not slow"``
+    runs the unit and operator tests alone (the quick loop); the README's command runs all."""
+    for item in items:
+        if any(part in SLOW_FOLDERS for part in item.path.parts):
+            item.add_marker(pytest.mark.slow)
+
 
 @pytest.fixture
 def periodic_cube():

@@ -132,10 +132,8 @@ def _in_box_shell(p, rows, lo, hi, th, closed, gate, out):
     (``gate``: its face, -1 for none or not yet open: beyond that face, strictly within the inside
     range of the other two axes).  ``rows``: only these points are tested (False elsewhere);
     empty: all.  The same comparisons as the numpy masks it replaces, so the same answer
-    (tests/unit/test_geometry.py), compiled: on the dam break of benchmarks/compare.py the
-    per-step check of the 8000 liquid particles took 0.82 -> 0.19 ms and the guard's test of
-    the 2700 beside the walls 0.26 -> 0.07 ms (2026-12-17).  Serial: run in parallel, the
-    guard's call took 0.11 ms on a freshly gathered array, against 0.05 ms so."""
+    (tests/unit/test_geometry.py), compiled.  Serial: the guard calls it on small, freshly
+    gathered arrays, where a parallel loop's start costs more than it saves."""
     every = rows.shape[0] == 0
     for i in range(p.shape[0]):
         if not (every or rows[i]):

@@ -28,10 +28,7 @@ def w(r, h, sigma):
 
     Evaluated without a branch as sigma/4 [(2 - q)_+^3 - 4 (1 - q)_+^3] (the same polynomial
     pieces; (y)_+ = max(y, 0)), so that it is 0 beyond the support by itself and a pair loop
-    needs no test of the distance: LLVM makes the maxima selects.  Measured on the dam break's
-    lists (2 threads, best of 5 x 30): a pass summing m W 0.673 -> 0.593 ms over the lists cut to
-    2h, 0.907 -> 0.814 ms over the whole lists (2.3 h) without the distance test, against the
-    piecewise form behind it (docs/method.md, "Branch-free kernels")."""
+    needs no test of the distance: LLVM makes the maxima selects, and the loop vectorises."""
     q = r / h
     t2 = max(2.0 - q, 0.0)
     t1 = max(1.0 - q, 0.0)

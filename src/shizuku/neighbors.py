@@ -184,15 +184,11 @@ def _pairs(x, need, cells, r2, found, stride, write):
     particles are read, and the 2 reach + 1 cells of a column, consecutive in the cell order, are
     read as one run of particles (cell by cell, each tested against the radius, only where the
     column wraps through a periodic z face).  The candidates come in the same order either way, so
-    the lists are the same: 125 -> 25 runs per particle with half cells, 7.3 -> 5.5 ms on the
-    collision's 8448 particles (2 threads; cutting each run to the cells within reach of the
-    particle along z: 6.1 ms).  In the buffered mode every candidate is stored and the position
+    the lists are the same.  In the buffered mode every candidate is stored and the position
     advances only for a neighbour (no unpredictable branch), and the periods are read into
-    scalars once (read from ``box`` in the loop they were not hoisted past its stores): 19.8 ->
-    12.1 ms for the film's 16,383 liquid particles at t = 0.25 s, the same lists.  :func:`_scan`
-    reads particle i's position once per run and tests the periods once (without periodic axes
-    and with room in the buffer for the whole run, no test per candidate): 6.1 -> 3.7 ms on the
-    dam break (8000 liquid rows), 5.8 -> 3.5 ms on the collision (best of 15, identical lists)."""
+    scalars once (read from ``box`` in the loop they are not hoisted past its stores).
+    :func:`_scan` reads particle i's position once per run and tests the periods once (without
+    periodic axes and with room in the buffer for the whole run, no test per candidate)."""
     cell_start = cells.cell_start   # (locals: records.py)
     ncell = cells.ncell
     reach = cells.reach
@@ -314,9 +310,8 @@ def _grid(x, radius, domain_lo, domain_hi, periodic, r, bounds=None):
     return lo, inv, nc
 
 
-# half-radius cells are used up to this many cells whatever the particle count: the surface
-# particles' fit lists of the collided drop (2796 particles in 17 x 13 x 13 half cells) were built
-# in whole cells, 1.53 ms, against 1.32 ms so (the same neighbour sets; best of 15)
+# half-radius cells are used up to this many cells whatever the particle count (small subsets,
+# such as the surface particles' fit lists, are faster so)
 HALF_CELLS_FLOOR = 1 << 16
 
 
@@ -324,9 +319,8 @@ def make_grid(x: np.ndarray, radius: float, domain_lo, domain_hi, periodic) -> G
     """The cell grid of the particles ``x``: cells of half the list radius (a 5^3 stencil, pruned
     by distance) where they number no more than the particles (or HALF_CELLS_FLOOR), else of the
     list radius (3^3).
-    Half-radius cells cut the pair search by ~8 % on a compact drop (collision, 12.4 against
-    13.5 ms per build); over a large, sparsely filled box (the film's 586,000 wall particles in a
-    domain of 20 M such cells) the counting sort over the cells would cost more than it saves."""
+    Half-radius cells test fewer candidates in a compact body; over a large, sparsely filled box
+    (the film's wall particles) the counting sort over the cells would cost more than it saves."""
     r = 2
     bounds = _bounds(x) if x.shape[0] else None
     lo, inv, nc = _grid(x, radius, domain_lo, domain_hi, periodic, r, bounds)
@@ -450,8 +444,7 @@ def _with_wall_lists(start, nbr, is_wall, chunks, wall_rows):
     extrapolation) reads only liquid and solid ones.
     The material rows are split into ``chunks`` ranges, done in parallel: each counts, then
     writes, its own share of every wall row, behind the shares of the ranges before it, so a wall
-    row lists its material neighbours in increasing order, as a serial pass would (dam break,
-    22,000 active particles: 2.07 ms serially)."""
+    row lists its material neighbours in increasing order, as a serial pass would."""
     n = start.shape[0] - 1
     share = np.zeros((chunks, n), np.int32)   # per range of rows: the entries of each wall row
     for c in prange(chunks):
@@ -666,9 +659,8 @@ def list_component_roots(x, start, nbr, sel, radius, box, chunks=None):
     image); particles without ``sel`` are their own root.  The rows are joined in ``chunks``
     (None: one per thread) index ranges in parallel (the pairs within a range), then the rows with a pair across ranges
     serially; as each link keeps the lower root, the roots do not depend on the chunks.  Only the
-    rows of ``sel`` are walked: in the film they are 16,000 of 600,000.  On the collision's 8448
-    particles (2 threads, best of 10): 3.86 ms with a parallel pass marking the close entries
-    before a serial union-find; so, the distance tested only for pairs not joined already."""
+    rows of ``sel`` are walked (in the film a small share of all), and the distance is tested
+    only for pairs not joined already."""
     return list_component_forest(x, start, nbr, sel, radius, box, chunks)[0]
 
 
@@ -737,7 +729,7 @@ def _tree_status(x, ids, sel, tree, tree_ids, r2, box):
             return BROKEN
         if periodic:
             dx, dy, dz = pair_vector(x, x, a, b, box)
-        else:   # (the same differences; with pair_vector in the loop: 0.13 against 0.05 ms for 8447 edges)
+        else:   # (the same differences, without pair_vector's periodic tests)
             dx = x[a, 0] - x[b, 0]
             dy = x[a, 1] - x[b, 1]
             dz = x[a, 2] - x[b, 2]
@@ -791,9 +783,7 @@ class ClusterRoots:
     the ids.  The tree kept is that of the pairs closer than SHORT x ``radius`` where they alone
     join the cluster: the union-find's own tree links each particle to the first neighbour found
     in list order, often near ``radius``, and some such pair crosses it within a step or two.
-    On the collided drop (8448 particles, 2 threads, 200 steps from t = 2 s, a slow hour of the
-    machine): 1.02-1.05 ms a step with the search, 0.32-0.38 ms with the check (the remaps after
-    the rebuilds included), the same roots.  (Where the lists miss a pair within ``radius``, which
+    The check costs a third of the search on a merged drop, with the same roots.  (Where the lists miss a pair within ``radius``, which
     the skin test is there to prevent, a tree pair is still counted: the roots are then those
     of the positions, not of the lists.)"""
 

@@ -42,6 +42,7 @@ from .physics.shifting import BAND_HOPS, Shifting
 from .physics.viscosity import Viscous
 from .records import Kernel, fields, pairs
 from .state import LIQUID, SOLID, WALL, ParticleState, all_finite, any_outside
+from .runstate import ActiveRegion, IntervalStats, RunStats
 from .step import Params, StepInfo, Workspace, advance
 
 CHECKPOINT = "checkpoint.h5"
@@ -130,15 +131,13 @@ class Simulation:
         self.frame = 0
         self.next_output = 0.0
         self.pvd: list[tuple[float, str]] = []
-        self.stats = {"sweeps_total": 0, "steps_total": 0, "density_error_max": 0.0, "nonconverged_total": 0,
-                      "consecutive_nonconverged": 0, "wall_time": 0.0}
-        self._interval = {"sweeps": 0, "steps": 0, "sweeps_max": 0, "err_max": 0.0, "nonconv": 0}
+        self.stats = RunStats()
+        self._interval = IntervalStats()
         self.nl = None
         self.ws = None
-        self.n_active = 0            # particles in the neighbour lists (the head of the state, see rebuild)
+        self.active = ActiveRegion()   # the head of the state that the lists cover (rebuild)
         self._guard_rows = np.zeros(0, np.int64)   # liquid with a wall in its list (rebuild, _guard)
         self._periodic = np.asarray(cfg.domain.periodic, np.bool_)
-        self._active_box = None
         self.grid_lo = self.grid_hi = None
         self.diag = Diagnostics(self.out / "diagnostics.csv" if self.out else Path("/dev/null"))
         self.dt_last = cfg.time.dt_max
@@ -222,7 +221,7 @@ class Simulation:
 
     # -- neighbours -----------------------------------------------------------------------
     def rebuild(self) -> None:
-        """Neighbour lists in cell order, over the active particles only (:meth:`_select_active`):
+        """Neighbour lists in cell order, over the active particles only (runstate.ActiveRegion):
         the liquid and solid, and the wall particles near them.  They are the first ``n_active``
         rows of the state; the far walls stay behind them, untouched, with empty lists."""
         s = self.state
@@ -231,7 +230,7 @@ class Simulation:
             if per[k]:
                 s.x[:, k] = self.lo[k] + np.mod(s.x[:, k] - self.lo[k], self.hi[k] - self.lo[k])
         radius = (2.0 + self.cfg.numerics.skin) * self.par.h
-        reselected = self._select_active(radius)
+        reselected = self.active.select(s, radius, per)
         na = self.n_active
         order, grid, cell_start = neighbors.sort_order(s.x[:na], radius, self.lo, self.hi, per)
         s.permute_head(order)
@@ -249,37 +248,10 @@ class Simulation:
             else:
                 self.heat.permute_head(order)
 
-    ACTIVE_MARGIN = 4.0   # list radii between the liquid's bounding box and the active region's edge
-
-    def _select_active(self, radius: float) -> bool:
-        """Keep the wall particles that can neighbour the liquid (and solid) before the next
-        selection at the head of the state.  The region is the bounding box of the non-wall
-        particles grown by ACTIVE_MARGIN + 1 list radii; it is chosen again (one full permutation)
-        only when that bounding box comes within one list radius of its edge, or when particles
-        were removed.  The film's slope alone is 576,000 wall particles, of which a few thousand
-        are near the liquid: sorting and permuting all of them at every rebuild cost 52 of the
-        117 ms of a rebuild (measured 2026-12-15).  Returns whether the whole state was permuted."""
-        s = self.state
-        box = self._active_box
-        if box is not None and box[2] == s.n:
-            # every liquid and solid particle is in the head since the last selection
-            na = self.n_active
-            x = s.x[:na][s.phase[:na] != WALL]
-            if x.shape[0] and np.all(x.min(axis=0) - radius >= box[0]) and np.all(x.max(axis=0) + radius <= box[1]):
-                return False
-        mat = s.phase != WALL
-        per = np.asarray(self.cfg.domain.periodic)
-        if not mat.any() or not (s.phase == WALL).any() or per.any():
-            self.n_active, self._active_box = s.n, None    # (a periodic image may be anywhere)
-            return False
-        lo, hi = s.x[mat].min(axis=0), s.x[mat].max(axis=0)
-        grow = (self.ACTIVE_MARGIN + 1.0) * radius
-        blo, bhi = lo - grow, hi + grow
-        active = mat | np.all((s.x >= blo) & (s.x <= bhi), axis=1)
-        s.permute(np.concatenate([np.flatnonzero(active), np.flatnonzero(~active)]))
-        self.n_active = int(active.sum())
-        self._active_box = (blo, bhi, s.n)
-        return True
+    @property
+    def n_active(self) -> int:
+        """Particles in the neighbour lists: the head of the state (ActiveRegion)."""
+        return self.active.n_active
 
     def _needs_rebuild(self, dt: float, vmax: float) -> bool:
         disp = self.nl.max_displacement(self.state.x, self.par.box)
@@ -358,7 +330,7 @@ class Simulation:
         keep = np.ones(s.n, bool)
         keep[which] = False
         s.keep(keep)
-        self.stats["removed"] = self.stats.get("removed", 0) + int(which.size)
+        self.stats.removed += int(which.size)
         self.rebuild()
 
     def _guard(self, s: ParticleState) -> int:
@@ -369,7 +341,7 @@ class Simulation:
         moved = geometry.push_out_of_walls(self.walls, x, self.t)
         if moved:
             s.x[liq] = x
-            self.stats["wall_guard_corrections"] = self.stats.get("wall_guard_corrections", 0) + moved   # (checkpointed)
+            self.stats.wall_guard_corrections += int(moved)   # (checkpointed)
         return int(moved)
 
     def _fail(self, what: str, which: np.ndarray) -> None:
@@ -422,26 +394,16 @@ class Simulation:
         self.t += dt
         self.step += 1
         self.dt_last = dt
-        st, iv = self.stats, self._interval
-        st["sweeps_total"] += info.sweeps
-        st["steps_total"] += 1
-        iv["sweeps"] += info.sweeps
-        iv["steps"] += 1
-        iv["sweeps_max"] = max(iv["sweeps_max"], info.sweeps)
-        iv["err_max"] = max(iv["err_max"], info.density_error)
-        if info.converged:
-            st["density_error_max"] = max(st["density_error_max"], info.density_error)
-            st["consecutive_nonconverged"] = 0
-        else:
-            iv["nonconv"] += 1
-            st["nonconverged_total"] += 1
-            st["consecutive_nonconverged"] += 1
-            if st["consecutive_nonconverged"] == 1:
+        st = self.stats
+        st.add_step(info)
+        self._interval.add_step(info)
+        if not info.converged:
+            if st.consecutive_nonconverged == 1:
                 self.log(f"warning: position correction did not reach {self.par.solver.tol:g} within "
                          f"{self.par.solver.max_iter} sweeps at t = {self.t:.6g} s (error {info.density_error:.3g})")
-            if st["consecutive_nonconverged"] >= self.cfg.solver.max_nonconverged_steps:
+            if st.consecutive_nonconverged >= self.cfg.solver.max_nonconverged_steps:
                 raise SimulationError(
-                    f"the position correction did not converge for {st['consecutive_nonconverged']} steps in a row "
+                    f"the position correction did not converge for {st.consecutive_nonconverged} steps in a row "
                     f"(density error {info.density_error:.3g} > solver.density_tolerance = {self.par.solver.tol:g} after "
                     f"{self.par.solver.max_iter} sweeps) at t = {self.t:.6g} s, step {self.step}.")
         self.last_info = info
@@ -461,17 +423,17 @@ class Simulation:
         mv = s.m[liq, None] * v
         iv = self._interval
         return {
-            "time": self.t, "dt": self.dt_last, "iterations": iv["sweeps_max"],
-            "density_error_max": iv["err_max"],
+            "time": self.t, "dt": self.dt_last, "iterations": iv.sweeps_max,
+            "density_error_max": iv.err_max,
             "kinetic_energy": float(0.5 * np.sum(s.m[liq] * np.einsum("ij,ij->i", v, v))),
             "momentum_x": float(mv[:, 0].sum()), "momentum_y": float(mv[:, 1].sum()), "momentum_z": float(mv[:, 2].sum()),
             "n_liquid": int(liq.sum()), "n_solid": int((s.phase == SOLID).sum()), "n_wall": int((s.phase == WALL).sum()),
-            "step": self.step, "iterations_mean": iv["sweeps"] / iv["steps"] if iv["steps"] else 0.0,
-            "iterations_max": iv["sweeps_max"], "nonconverged_steps": iv["nonconv"], "dt_limit": self.lim_name,
+            "step": self.step, "iterations_mean": iv.sweeps_mean,
+            "iterations_max": iv.sweeps_max, "nonconverged_steps": iv.nonconv, "dt_limit": self.lim_name,
             **{f"dt_{k}": float(self.lims[k]) for k in timestep.REPORTED},
             "velocity_max": timestep.max_speed(v),
             "pressure_max": float(s.p[liq].max()) if liq.any() else 0.0,
-            "mass": float(s.m[s.phase != WALL].sum()), "wall_time": self.stats["wall_time"],
+            "mass": float(s.m[s.phase != WALL].sum()), "wall_time": self.stats.wall_time,
             **self._thermal_row(),
             **analysis.monitor(self.cfg, s),
         }
@@ -516,15 +478,15 @@ class Simulation:
             if not final:
                 # a resumed run rebuilds its lists (and cell order) on restore; doing the same here
                 # keeps both on the same summation order, so resuming is bit-for-bit
-                self._active_box = None
+                self.active.reset()
                 self.rebuild()
 
     def _reset_interval(self) -> None:
-        self._interval = {"sweeps": 0, "steps": 0, "sweeps_max": 0, "err_max": 0.0, "nonconv": 0}
+        self._interval = IntervalStats()
 
     def write_checkpoint(self) -> None:
         meta = {"time": self.t, "step": self.step, "frame": self.frame, "next_output": self.next_output,
-                "pvd": json.dumps(self.pvd), "stats": json.dumps(self.stats), "mass0": self.mass0,
+                "pvd": json.dumps(self.pvd), "stats": json.dumps(self.stats.to_dict()), "mass0": self.mass0,
                 "dt_last": self.dt_last, "initial": json.dumps(self.initial)}
         ckpt.write(self.out / CHECKPOINT, self.state, meta)
 
@@ -534,7 +496,7 @@ class Simulation:
         self.t, self.step, self.frame = float(meta["time"]), int(meta["step"]), int(meta["frame"])
         self.next_output = float(meta["next_output"])
         self.pvd = [tuple(e) for e in json.loads(meta["pvd"])]
-        self.stats.update(json.loads(meta["stats"]))
+        self.stats = RunStats.from_dict(json.loads(meta["stats"]))
         self.mass0 = float(meta["mass0"])
         self.dt_last = float(meta["dt_last"])
         self.initial = json.loads(meta["initial"]) if "initial" in meta else {}
@@ -552,12 +514,12 @@ class Simulation:
             "case": self.cfg.case.name, "status": status, "time": self.t, "steps": self.step,
             "n_particles": int(s.n), "n_liquid": int(liq.sum()), "n_solid": int((s.phase == SOLID).sum()),
             "n_wall": int((s.phase == WALL).sum()),
-            "iterations_mean": st["sweeps_total"] / st["steps_total"] if st["steps_total"] else 0.0,
-            "density_error_max": st["density_error_max"], "nonconverged_steps": st["nonconverged_total"],
-            "mass_change": (mass - self.mass0) / self.mass0, "wall_time_s": st["wall_time"],
-            "wall_guard_corrections": int(st.get("wall_guard_corrections", 0)), "particles_removed": int(st.get("removed", 0)),
-            "particle_steps_per_s": (st["steps_total"] * int((s.phase != WALL).sum()) / st["wall_time"])
-            if st["wall_time"] > 0 else 0.0,
+            "iterations_mean": st.sweeps_total / st.steps_total if st.steps_total else 0.0,
+            "density_error_max": st.density_error_max, "nonconverged_steps": st.nonconverged_total,
+            "mass_change": (mass - self.mass0) / self.mass0, "wall_time_s": st.wall_time,
+            "wall_guard_corrections": int(st.wall_guard_corrections), "particles_removed": int(st.removed),
+            "particle_steps_per_s": (st.steps_total * int((s.phase != WALL).sum()) / st.wall_time)
+            if st.wall_time > 0 else 0.0,
         }
         if self.heat is not None:
             row = self._thermal_row()
@@ -585,7 +547,7 @@ class Simulation:
                 try:
                     self.do_step(end_time)
                 finally:
-                    self.stats["wall_time"] += _time.perf_counter() - t0
+                    self.stats.wall_time += _time.perf_counter() - t0
                 if self.t >= self.next_output * (1 - 1e-12) or self.t >= end_time * (1 - 1e-12):
                     while self.next_output <= self.t * (1 + 1e-12):
                         self.next_output += interval

@@ -43,8 +43,8 @@ def _gather_rows_2d(a, order):
 def all_finite(a, phase):
     """Whether every value of the non-wall rows of ``a`` ((N,) or (N, k)) is finite.  Compiled
     without fastmath, which would let LLVM assume there is no NaN and drop the test; the step's
-    blow-up check (Simulation.check) runs it before it forms any index list (numpy took 0.39 ms
-    for x, v, P and rho on the dam break's 22,000 active rows)."""
+    blow-up check (Simulation.check) runs it before it forms any index list (one pass, no
+    temporary arrays)."""
     b = a.reshape((a.shape[0], -1))
     for i in range(b.shape[0]):
         if phase[i] == WALL:

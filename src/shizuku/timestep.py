@@ -41,8 +41,7 @@ def liquid_extremes(v, mu, rho, phase, start):
     """In one pass over the liquid particles: (largest speed of those with a neighbour, largest
     speed of the isolated ones, largest mu / rho, smallest rho), with 0, 0, 0, 1 where there are
     none.  Isolated: an empty row of the CSR neighbour lists ``start`` (an empty ``start``: none
-    is).  (No fastmath: a NaN is left to the step's checks, not reasoned away.)  Against the
-    masks, copies and reductions it replaces, 0.240 -> 0.017 ms a call on the collided drop."""
+    is).  (No fastmath: a NaN is left to the step's checks, not reasoned away.)"""
     v2 = 0.0
     v2f = 0.0
     nu = 0.0

@@ -128,16 +128,11 @@ def fit_curvatures(xs, ns, P, r_fit, box, delta, out):
     where the particle sticks out of the surface of its neighbours), nfit (the unit normal of the
     fitted graph at the particle, (-c1 t1 - c2 t2 + n) / |.|: the surface's own normal where the
     detection normal n is biased, at a contact line) and ok (enough neighbours for a well-posed
-    fit).  On the collided drop (2796 surface particles, 166,000 list entries, 2 threads) the fit
-    took 2.21 ms read through an index into all particles, without fastmath and with its 6x6
-    system allocated per particle, 1.67 ms so (best of 15; the curvatures agree to 2e-15
-    relative, the well-posed fits are the same).  The normal equations' 21 moments are summed in
-    scalars rather than into A and b per neighbour: 1.76-1.97 -> 1.33-1.41 ms a step
-    (benchmarks/profile_step.py, 200 steps resumed at t = 2 s, alternating, 2 threads).  A
-    neighbour that does not count (its normal more than 60 degrees off, or beyond r_fit) is
-    given weight 0 instead of being skipped past the sums: without that branch LLVM vectorises
-    the loop, 1.24 -> 0.715 ms (2.46 -> 1.42 ms on 1 thread; the same state, best of 5 x 20;
-    the curvatures agree to 2e-15 relative, the same fits well posed)."""
+    fit).  The subset is contiguous (not read through an index into all particles), the 6x6
+    system is allocated once per chunk of particles, and the normal equations' 21 moments are
+    summed in scalars rather than into A and b per neighbour.  A neighbour that does not count
+    (its normal more than 60 degrees off, or beyond r_fit) is given weight 0 instead of being
+    skipped past the sums: without that branch LLVM vectorises the loop."""
     start, nbr = P   # (locals: records.py)
     k1 = out.k1
     k2 = out.k2

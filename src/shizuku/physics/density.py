@@ -27,8 +27,7 @@ def neighbour_volumes(m, rho, phase, rho0):
     """V_b = m_b / rho_b of every particle, with the density it counts with as a neighbour
     (:func:`neighbour_density`).  Formed once before a pair loop that weights its neighbours by
     their volume, so that the loop reads one float per neighbour instead of testing its int8
-    phase and dividing, which kept LLVM from vectorising the loop (measured 2026-12-16: see
-    walls.liquid_weight)."""
+    phase and dividing, which keeps LLVM from vectorising the loop (walls.liquid_weight)."""
     n = m.shape[0]
     out = np.empty(n)
     for b in prange(n):

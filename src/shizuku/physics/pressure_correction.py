@@ -12,8 +12,7 @@ rho: a projection step), which is what we output.  Free-surface particles, whose
 support gives rho < rho0, are never pulled together: P >= floor is enforced on the running sum,
 so an expanded particle only ever loses pressure it had.  The floor is 0, except below a concave
 surface with surface tension, where it is the local Laplace pressure gamma kappa < 0 (a liquid
-sustains that much tension; without it the dimpled middle of a flattened colliding drop
-cavitates), see surface_tension.tension_floor.
+sustains that much tension), see surface_tension.tension_floor.
 
 Wall particles do not move.  Their pressure is extrapolated from the liquid around them
 (Adami, Hu & Adams 2012, J. Comput. Phys. 231, 7057, eq. 27):
@@ -21,7 +20,7 @@ Wall particles do not move.  Their pressure is extrapolated from the liquid arou
     p_w = (sum_f p_f W_wf + rho0 g . sum_f (r_w - r_f) W_wf) / sum_f W_wf ,
 
 so a wall pushes back on a liquid particle with the pressure of the liquid nearby even where
-that particle itself sits at the free surface with P = 0 (the corner of a tank, say).
+that particle itself sits at the free surface with P = 0.
 
 The increment is a relaxed Jacobi step on the linearised density response
 
@@ -31,44 +30,35 @@ The increment is a relaxed Jacobi step on the linearised density response
 so dp_a = omega (rho_a - rho0) / (dt^2 D_a).  Relaxed Jacobi converges only while
 omega < 2 / lambda_max(D^-1 A); the diagonal misses more of the off-diagonal coupling the more
 disordered the particles are, so the configured omega is a ceiling and the loop lowers it when
-the max error stops improving (OMEGA_PATIENCE, OMEGA_BACKOFF; measured in docs/method.md).
-The diagonal is formed in the first sweep's density pass and kept while the particles have moved
-less than DIAG_MOVE h since (bounded by the sum of each sweep's largest move; measured on the
-same states of the collision, dam break, tank and film: the same sweeps to 0.3 % as forming it
-every sweep, docs/method.md), so the later density passes sum W alone; the shift
-pass reads dp/rho^2 per particle (:func:`shift_coefficients`) instead of forming it per pair.
-Every pass runs over an index list of the liquid particles (and of the walls next to them), not
-over all particles skipping the walls: prange splits its range statically, and where the liquid
-is a small contiguous part of a large wall set one thread would otherwise do all the work.
-Two registered variants:
+the max error stops improving (OMEGA_PATIENCE, OMEGA_BACKOFF).  The diagonal is formed in the
+first sweep's density pass and kept while the particles have moved less than DIAG_MOVE h since
+(it only scales the increments, so the fixed point is the same), and the later density passes
+sum W alone; the shift pass reads dp/rho^2 per particle (:func:`shift_coefficients`) instead of
+forming it per pair.  Every pass runs over an index list of the liquid particles (and of the
+walls next to them), not over all particles skipping the walls: prange splits its range
+statically, and where the liquid is a small contiguous part of a large wall set one thread would
+otherwise do all the work.  Registered methods (METHODS):
 
-* ``particle-diagonal`` — D_a per particle, the diagonal of the pressure Poisson matrix as in
-  IISPH (Ihmsen et al. 2014, IEEE TVCG 20(3) 426, eq. 12), from the current neighbourhood;
-* ``uniform-diagonal`` — one D for all, that of a full lattice at rest: the PCISPH factor
-  (Solenthaler & Pajarola 2009, ACM TOG 28(3) 40, eq. 8); the paper's plain iteration with a
-  fixed stiffness is of this kind.
+* ``Ihmsen2014`` (``particle-diagonal``) — D_a per particle, the diagonal of the pressure
+  Poisson matrix as in IISPH (Ihmsen et al. 2014, IEEE TVCG 20(3) 426, eq. 12);
+* ``Solenthaler2009`` (``uniform-diagonal``) — one D for all, that of a full lattice at rest: the
+  PCISPH factor (Solenthaler & Pajarola 2009, ACM TOG 28(3) 40, eq. 8); the paper's plain
+  iteration with a fixed stiffness is of this kind.
 
-Registered accelerations (ACCELERATIONS): ``none``, or ``chebyshev`` — the Chebyshev
-semi-iteration on the increments (:func:`chebyshev_increments`, :func:`chebyshev_weight`) for an
-assumed spectral radius of the relaxed Jacobi iteration, restarted where the max error rises
-(measured in docs/method.md: the same tolerance in 25-65 % fewer sweeps; opt-in, as it moves the
-static drop's pressure level by a few per cent).
+Registered accelerations (ACCELERATIONS): ``none``, or ``Golub1961`` (``chebyshev``) — the
+Chebyshev semi-iteration on the increments (:func:`chebyshev_increments`,
+:func:`chebyshev_weight`) for an assumed spectral radius of the relaxed Jacobi iteration,
+restarted where the max error rises: the same tolerance in fewer sweeps.
 
-Each step is incremental (Goda 1979, J. Comput. Phys. 30, 76; as IISPH/DFSPH warm-start): the
-predictor applies the previous step's pressure gradient together with the external forces, at
-the step's start positions, and the iteration only finds the pressure *increment*.  A steady
-pressure field (hydrostatics, a drop's Laplace pressure) then needs no sweep at all, and the
-velocity is not loaded with the noise of re-solving it from zero every step.
+With the warm start each step is incremental (Goda 1979, J. Comput. Phys. 30, 76; as IISPH/DFSPH
+warm-start): the predictor applies the previous step's pressure gradient together with the
+external forces, at the step's start positions, and the iteration only finds the pressure
+*increment*.  A steady pressure field (hydrostatics, a drop's Laplace pressure) then needs no
+sweep, and the velocity is not loaded with the noise of re-solving it from zero every step.
 Registered warm-start regions (WARM_START_REGIONS): ``all`` carries every liquid particle's P;
 ``interior`` restarts the free-surface particles and the liquid within one kernel support (2h)
-of them from P = 0 each step (:func:`restart_near_surface`), the deeper liquid keeping its P.
-The pressure carried in that band feeds a drop's oscillation at a rate that grows with the step
-(docs/method.md, "Known limitations": at the capillary number 0.5 the collided drop's kinetic
-energy fell ×0.82 over 1.5 s with ``all``, ×0.59 with ``interior`` and ×0.58 with no warm start
-at all, ×0.54 at 0.25 with ``all``), while the deep liquid's carried P keeps the drop's Laplace
-pressure (interior mean 0.1071 Pa with ``interior``, 0.1073 with ``all``, 0.0981 with none;
-2γ/R = 0.1142 Pa).  But on the coarser 0.13-mm collision the band restart lets particle-scale
-motion grow from 5 s on (aspect 1.066 at 10 s), as the cold start does: no built-in case uses it.
+of them from P = 0 each step (:func:`restart_near_surface`), the deeper liquid keeping its P
+(no built-in case uses it).
 """
 
 from __future__ import annotations

@@ -250,12 +250,10 @@ def classify(x, phase, P, idx, K, out):
             px = tx - tn * nx
             py = ty - tn * ny
             pz = tz - tn * nz
-            # both tests formed, one taken by the distance (no branch on it: 0.69-0.84 -> 0.50-0.61 ms
-            # on the collided drop's 2785 particles that reach the test, 2 threads, the same surface)
+            # both tests formed, one taken by the distance (no branch on it: the loop vectorises)
             far = tx * tx + ty * ty + tz * tz < h * h
             close = abs(tn) + math.sqrt(px * px + py * py + pz * pz) < h
-            # (counted over the whole row, not left at the first: 0.60 -> 0.25 ms on the collided
-            # drop's 2796 rows that reach the test, 2 threads, the same surface, 2026-12-17)
+            # (counted over the whole row, not left at the first: a loop without an exit vectorises)
             hits += 1 if (r2 < r2max and ((r2 >= r2_inner and far) or (r2 < r2_inner and close))) else 0
         surface[a] = 0 if hits > 0 else 1
 

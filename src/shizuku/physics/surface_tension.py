@@ -87,11 +87,9 @@ def subset_lists(x: np.ndarray, idx: np.ndarray, radius: float, lo, hi, periodic
 def smooth_on_surface(xs, start, nbr, h, sigma, box, kappa_raw, okf, kappa):
     """kappa_i = sum_j kappa_raw_j W_ij / sum_j W_ij over surface neighbours within 2h with a valid
     fit (``okf`` = 1.0, else 0.0: a weight, not a branch), all in the subset's numbering
-    (subset_lists: ``xs`` its positions, contiguous).  Read through an index into all particles,
-    behind a test of the fit and without fastmath, the loop took 1.40 ms on the collided drop
-    (2796 surface particles, 166,000 entries, 2 threads, best of 15); so 0.31 ms (the smoothed
-    curvature agrees to 1e-15 relative).  (The fit radius exceeds 2h; W is 0 beyond it by itself,
-    kernels.w, so the distance is not tested.)"""
+    (subset_lists: ``xs`` its positions, contiguous, not read through an index into all
+    particles).  (The fit radius exceeds 2h; W is 0 beyond it by itself, kernels.w, so the
+    distance is not tested.)"""
     w0 = w(0.0, h, sigma)
     for i in prange(xs.shape[0]):
         wsum = w0 * okf[i]
@@ -192,11 +190,10 @@ def remove_net_force(acc, m, phase, start, nbr, root, idx, walls_near=True):
 
     The capillary force on a closed surface sums to zero (the surface integral of gamma kappa n
     over it vanishes), so a free drop must not accelerate as a whole; the discrete CSF force of
-    eq. (4) does not sum to zero exactly and would make a drop drift (measured: 4 mm/s at
-    dx = 0.18 mm in droplet-collision).  A body touching a wall is left alone (the wall takes the
+    eq. (4) does not sum to zero exactly and would make a drop drift.  A body touching a wall is left alone (the wall takes the
     reaction of the contact line).  ``walls_near`` = False: no wall or solid particle has liquid
     in its list (walls.near_walls is empty), so no body touches one and the lists need not be
-    searched for one (0.68 ms on the collision's 8448 particles)."""
+    searched for one."""
     n = acc.shape[0]
     f = np.empty((n, 3))             # per body, at its root's row (only those rows are touched)
     mass = np.empty(n)

@@ -80,9 +80,7 @@ def extrapolate_from_liquid(x, P, S, K, q, body, out):
 def liquid_weight(phase, out):
     """out_a = 1.0 for a liquid particle, 0.0 for a wall or solid one.  Pair loops that treat
     liquid and other neighbours differently multiply by this instead of testing the neighbour's
-    int8 phase: that gathered test in the inner loop kept LLVM from vectorising it (measured
-    2026-12-16 on the film at t = 0.25 s and the collision: the wall extrapolation 2.9x and the
-    density pass that forms the Jacobi diagonal 2.8x faster without it)."""
+    int8 phase: that gathered test in the inner loop keeps LLVM from vectorising it."""
     for a in prange(phase.shape[0]):
         out[a] = 1.0 if phase[a] == LIQUID else 0.0
 
@@ -120,9 +118,8 @@ def liquid_beside_walls(phase, start, nbr, widx, out, wall_rows=None):
     wall particle, as the lists' build found them (neighbors.NeighborList.wall_rows); then only
     the solid particles of ``widx`` are walked (wall particles keep their phase between builds,
     solids may not).  The pass that forms the Jacobi diagonal reads it
-    (pressure_correction.density_row: the other rows skip the liquid/wall split).  On the dam
-    break of benchmarks/compare.py, walking every row of ``widx`` took 0.06 ms at 2 threads; with
-    the build's rows and no solid, one copy."""
+    (pressure_correction.density_row: the other rows skip the liquid/wall split).  With the
+    build's rows and no solid it is one copy."""
     if wall_rows is None:
         out[:] = False
         _mark_liquid_neighbours(phase, start, nbr, widx, out)

@@ -1,0 +1,114 @@
+"""The run loop's parts that are not physics: its counters and the active region of the arrays.
+
+* :class:`RunStats` — the run's totals (checkpointed, summarised in summary.json);
+* :class:`IntervalStats` — the counters of one output interval (a diagnostics row);
+* :class:`ActiveRegion` — which wall particles can neighbour the liquid before the next selection:
+  they and the liquid and solid form the head of the state, the far walls stay behind it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+
+import numpy as np
+
+from .state import WALL
+
+
+@dataclass
+class RunStats:
+    """Totals over the run (checkpointed: :meth:`to_dict` / :meth:`from_dict`, JSON keys as here)."""
+
+    sweeps_total: int = 0                # correction sweeps over all steps
+    steps_total: int = 0
+    density_error_max: float = 0.0       # largest density error of a converged step
+    nonconverged_total: int = 0          # steps that ended at the sweep cap
+    consecutive_nonconverged: int = 0    # such steps in a row, up to the last
+    wall_time: float = 0.0               # wall seconds of stepping [s]
+    removed: int = 0                     # particles removed on leaving the domain
+    wall_guard_corrections: int = 0      # particles the wall guard pushed out of walls
+
+    def add_step(self, info) -> None:
+        """Count one step's step.StepInfo."""
+        self.sweeps_total += info.sweeps
+        self.steps_total += 1
+        if info.converged:
+            self.density_error_max = max(self.density_error_max, info.density_error)
+            self.consecutive_nonconverged = 0
+        else:
+            self.nonconverged_total += 1
+            self.consecutive_nonconverged += 1
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "RunStats":
+        known = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in d.items() if k in known})
+
+
+@dataclass
+class IntervalStats:
+    """The counters of the current output interval (reset after each diagnostics row)."""
+
+    sweeps: int = 0
+    steps: int = 0
+    sweeps_max: int = 0
+    err_max: float = 0.0
+    nonconv: int = 0
+
+    def add_step(self, info) -> None:
+        self.sweeps += info.sweeps
+        self.steps += 1
+        self.sweeps_max = max(self.sweeps_max, info.sweeps)
+        self.err_max = max(self.err_max, info.density_error)
+        if not info.converged:
+            self.nonconv += 1
+
+    @property
+    def sweeps_mean(self) -> float:
+        return self.sweeps / self.steps if self.steps else 0.0
+
+
+class ActiveRegion:
+    """The wall particles that can neighbour the liquid (and solid) before the next selection,
+    kept at the head of the state with every liquid and solid particle.  The region is the
+    bounding box of the non-wall particles grown by MARGIN + 1 list radii; it is chosen again (one
+    full permutation) only when that bounding box comes within one list radius of its edge, or
+    when the particle count changed.  The film's slope is mostly wall particles far from the
+    liquid, which are then neither sorted nor permuted at a rebuild."""
+
+    MARGIN = 4.0   # list radii between the liquid's bounding box and the active region's edge
+
+    def __init__(self):
+        self.n_active = 0
+        self._box = None   # (lo, hi, particle count) of the last selection
+
+    def reset(self) -> None:
+        """Choose the region again at the next :meth:`select`."""
+        self._box = None
+
+    def select(self, s, radius: float, periodic) -> bool:
+        """Bring the active particles of the state ``s`` to its head (n_active of them); returns
+        whether the whole state was permuted."""
+        box = self._box
+        if box is not None and box[2] == s.n:
+            # every liquid and solid particle is in the head since the last selection
+            na = self.n_active
+            x = s.x[:na][s.phase[:na] != WALL]
+            if x.shape[0] and np.all(x.min(axis=0) - radius >= box[0]) and np.all(x.max(axis=0) + radius <= box[1]):
+                return False
+        mat = s.phase != WALL
+        per = np.asarray(periodic)
+        if not mat.any() or not (s.phase == WALL).any() or per.any():
+            self.n_active, self._box = s.n, None    # (a periodic image may be anywhere)
+            return False
+        lo, hi = s.x[mat].min(axis=0), s.x[mat].max(axis=0)
+        grow = (self.MARGIN + 1.0) * radius
+        blo, bhi = lo - grow, hi + grow
+        active = mat | np.all((s.x >= blo) & (s.x <= bhi), axis=1)
+        s.permute(np.concatenate([np.flatnonzero(active), np.flatnonzero(~active)]))
+        self.n_active = int(active.sum())
+        self._box = (blo, bhi, s.n)
+        return True
