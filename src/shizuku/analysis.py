@@ -7,6 +7,8 @@ JSON-serialisable numbers; the run loop adds the metrics common to every case.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -16,6 +18,7 @@ from .kernels import lattice_sum, sigma3d, w
 from .neighbors import connected_components
 from .physics import wetting
 from .physics.phase_change import solid_fraction_by_enthalpy
+from .registry import Registry
 from .state import LIQUID, SOLID, WALL, ParticleState
 
 
@@ -597,38 +600,69 @@ def film(cfg, s: ParticleState, t: float, diag: dict | None = None, initial: dic
     return out
 
 
-MONITORS = {"droplet": drop_monitor, "stefan": stefan_monitor, "film": film_monitor, "sessile": sessile_monitor}
+@dataclass(frozen=True)
+class CaseAnalysis:
+    """Everything a case's ``case.analysis`` name brings, in one place: its summary.json metrics,
+    diagnostics columns, values taken at t = 0, the plots of ``shizuku plot`` and the camera of
+    ``shizuku render``.  The validation rows that run a case are in validation.py (CHECKS)."""
 
-ANALYSES = {
-    "none": lambda cfg, s, t: {},
-    "hydrostatic": lambda cfg, s, t: hydrostatic(cfg, s),
-    "poiseuille": poiseuille,
-    "dam-break": lambda cfg, s, t: dam_break(cfg, s),
-    "conduction-slab": conduction_slab,
-}
-# analyses that also read the diagnostics time series and values recorded at t = 0
-WITH_HISTORY = {"droplet": droplet, "stefan": stefan, "enthalpy": enthalpy_budget, "film": film, "sessile": sessile}
+    final: Callable                    # (cfg, state, t, diagnostics, initial) -> summary.json metrics
+    monitor: Callable | None = None    # (cfg, state) -> diagnostics columns of one output row
+    initial: Callable | None = None    # (cfg, state) -> values at t = 0 (kept in the checkpoint)
+    plots: tuple = ()                  # (file stem, diagnostics columns, axis label) per plot
+    view: str = "iso"                  # render's default camera (viz.VIEWS)
+
+
+def _now(fn):
+    """An analysis of the final state alone, as (cfg, s, t, diag, initial) -> dict."""
+    return lambda cfg, s, t, diag=None, initial=None: fn(cfg, s, t)
+
+
+def droplet_initial(cfg, s: ParticleState) -> dict:
+    """The drop's volume at t = 0 (moment ellipsoids and M / rho0) and when its oscillation is counted from."""
+    return {"initial_volume": initial_drop_volume(cfg, s), "oscillation_from": oscillation_start(cfg),
+            "liquid_volume": float(s.m[s.phase == LIQUID].sum()) / cfg.fluid.density}
+
+
+# registry: case.analysis -> CaseAnalysis
+ANALYSES = Registry("case analysis", {
+    "none": CaseAnalysis(_now(lambda cfg, s, t: {})),
+    "hydrostatic": CaseAnalysis(_now(lambda cfg, s, t: hydrostatic(cfg, s))),
+    "poiseuille": CaseAnalysis(_now(poiseuille), view="xz"),
+    "dam-break": CaseAnalysis(_now(lambda cfg, s, t: dam_break(cfg, s))),
+    "conduction-slab": CaseAnalysis(_now(conduction_slab)),
+    "droplet": CaseAnalysis(droplet, drop_monitor, droplet_initial, view="xz", plots=(
+        ("drop_axes", ["axis_a", "axis_b", "axis_c", "axis_x", "axis_yz"], "semi-axis [m]"),
+        ("aspect_ratio", ["aspect_ratio"], "longest / shortest axis [-]"),
+        ("spread", ["spread_diameter"], "spread diameter [m]"),
+        ("pressure_inside", ["pressure_inside"], "mean P inside the drop [Pa]"))),
+    "stefan": CaseAnalysis(stefan, stefan_monitor, plots=(("front", ["front_position"], "frozen depth [m]"),)),
+    "enthalpy": CaseAnalysis(enthalpy_budget),
+    "film": CaseAnalysis(film, film_monitor, plots=(
+        ("front", ["front_position"], "front position along the slope [m]"),
+        ("front_width", ["front_width"], "front width across the slope [m]"),
+        ("front_streams", ["front_streams"], "separate streams at the front [-]"))),
+    "sessile": CaseAnalysis(sessile, sessile_monitor, view="xz", plots=(
+        ("contact_angle", ["contact_angle"], "contact angle, spherical-cap fit [deg]"),
+        ("cap", ["cap_radius", "base_radius", "cap_height"], "cap radius, base radius, height [m]"))),
+})
 
 
 def analyse(cfg, s: ParticleState, t: float, diag: dict | None = None, initial: dict | None = None) -> dict:
-    name = cfg.case.analysis
-    if name in WITH_HISTORY:
-        return WITH_HISTORY[name](cfg, s, t, diag, initial)
-    return ANALYSES[name](cfg, s, t)
+    """The case's summary.json metrics (its registered CaseAnalysis.final)."""
+    return ANALYSES[cfg.case.analysis].final(cfg, s, t, diag, initial)
 
 
 def monitor(cfg, s: ParticleState) -> dict:
     """Case-specific diagnostics columns for one output row ({} for most cases)."""
-    fn = MONITORS.get(cfg.case.analysis)
+    fn = ANALYSES[cfg.case.analysis].monitor
     return fn(cfg, s) if fn else {}
 
 
 def initial_values(cfg, s: ParticleState) -> dict:
     """Reference values taken at t = 0 for the final analysis (stored in the checkpoint)."""
-    if cfg.case.analysis == "droplet":
-        return {"initial_volume": initial_drop_volume(cfg, s), "oscillation_from": oscillation_start(cfg),
-                "liquid_volume": float(s.m[s.phase == LIQUID].sum()) / cfg.fluid.density}
-    return {}
+    fn = ANALYSES[cfg.case.analysis].initial
+    return fn(cfg, s) if fn else {}
 
 
 def oscillation_start(cfg) -> float:

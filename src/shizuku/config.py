@@ -20,6 +20,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .errors import CaseError
+from . import analysis as _analysis
 from .physics import heat as _heat
 from .physics import pressure_correction as _correction
 from .physics import shifting as _shifting
@@ -36,6 +37,7 @@ WarmStartRegion = _correction.WARM_START_REGIONS.literal()
 ShiftingMethod = _shifting.METHODS.literal("none")
 WettingMode = _wetting.MODES.literal()
 ConductionForm = _heat.FORMS.literal()
+CaseAnalysisName = _analysis.ANALYSES.literal()
 
 
 def _f(default, unit: str, doc: str, **kw):
@@ -50,8 +52,7 @@ class _Section(BaseModel):
 class CaseSection(_Section):
     name: str = _f("unnamed", "-", "case name, used in messages and summary.json")
     description: str = _f("", "-", "one-line description of the case")
-    analysis: Literal["none", "hydrostatic", "poiseuille", "dam-break", "droplet", "conduction-slab", "stefan",
-                      "enthalpy", "film", "sessile"] = _f(
+    analysis: CaseAnalysisName = _f(
         "none", "-", "case-specific metrics written to summary.json (registry name)")
     end_time: float = _f(1.0, "s", "simulated end time", gt=0.0)
     output_interval: float = _f(0.05, "s", "simulated time between frames, diagnostics rows and checkpoints", gt=0.0)

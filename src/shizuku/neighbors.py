@@ -189,13 +189,7 @@ def _pairs(x, need, cells, r2, found, stride, write):
     scalars once (read from ``box`` in the loop they are not hoisted past its stores).
     :func:`_scan` reads particle i's position once per run and tests the periods once (without
     periodic axes and with room in the buffer for the whole run, no test per candidate)."""
-    cell_start = cells.cell_start   # (locals: records.py)
-    ncell = cells.ncell
-    reach = cells.reach
-    lo = cells.lo
-    inv_cell = cells.inv_cell
-    periodic = cells.periodic
-    box = cells.box
+    cell_start, ncell, reach, lo, inv_cell, periodic, box = cells   # (read only: records.py)
     counts = found.counts
     out = found.out
     offsets = found.offsets
@@ -603,12 +597,7 @@ def _join_rows(J, forest, idx, lo, hi, bmax, ne):
     (:func:`list_component_roots`).  Each pair that joined two clusters is written to
     ``edges[ne]`` (ne advancing; returned): they form a spanning forest of the clusters.
     ``J``: :class:`Joins`; ``forest``: :class:`Forest`."""
-    x = J.x
-    start = J.start
-    nbr = J.nbr
-    sel = J.sel
-    r2 = J.r2
-    box = J.box
+    x, start, nbr, sel, r2, box = J   # (read only: records.py)
     parent = forest.parent
     cross = forest.cross
     edges = forest.edges

@@ -20,14 +20,13 @@ from .timestep import REPORTED
 
 UNITS = {"Pressure": "Pa", "Density": "kg/m^3", "Temperature": "degC", "Velocity": "m/s", "Tag": "-",
          "Phase": "-", "Id": "-", "Surface": "-"}
-# default camera per case analysis: (view direction, view-up)
+# cameras (analysis.CaseAnalysis.view names one per case): (view direction, view-up)
 VIEWS = {
     "xz": ((0.0, -1.0, 0.0), (0.0, 0.0, 1.0)),     # looking along +y: x to the right, z up
     "yz": ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
     "xy": ((0.0, 0.0, -1.0), (0.0, 1.0, 0.0)),
     "iso": ((-0.5, 1.5, -0.8), (0.0, 0.0, 1.0)),     # from the -y side, above: x to the right
 }
-DEFAULT_VIEW = {"droplet": "xz", "dam-break": "iso", "hydrostatic": "iso", "poiseuille": "xz", "sessile": "xz"}
 
 
 def _need(module: str):
@@ -59,12 +58,15 @@ def _pick(frames, times: list[float] | None, every: bool) -> list[tuple[float, P
     return out
 
 
-def _analysis(run_dir: Path) -> str:
+def _case(run_dir: Path):
+    """The run's registered analysis.CaseAnalysis (its plots and camera), from its config.toml."""
+    from .analysis import ANALYSES
     try:
         import tomllib
-        return tomllib.loads((run_dir / "config.toml").read_text()).get("case", {}).get("analysis", "none")
+        name = tomllib.loads((run_dir / "config.toml").read_text()).get("case", {}).get("analysis", "none")
     except (OSError, ValueError):
-        return "none"
+        name = "none"
+    return ANALYSES[name] if name in ANALYSES else ANALYSES["none"]
 
 
 def render(run_dir: Path, *, color: str = "Tag", times: list[float] | None = None, every: bool = False,
@@ -81,7 +83,7 @@ def render(run_dir: Path, *, color: str = "Tag", times: list[float] | None = Non
     pv.OFF_SCREEN = True
     out_dir = Path(out_dir) if out_dir else run_dir / "render"
     out_dir.mkdir(parents=True, exist_ok=True)
-    view = view or DEFAULT_VIEW.get(_analysis(run_dir), "iso")
+    view = view or _case(run_dir).view
     if view not in VIEWS:
         raise CaseError(f"unknown view {view!r}; known: {sorted(VIEWS)}")
     first = pv.read(frames[0][1])
@@ -225,19 +227,6 @@ def _point_size(liq, bounds, size) -> int:
 
 # -- diagnostics plots -----------------------------------------------------------------------
 
-CASE_PLOTS = {
-    "droplet": [("drop_axes", ["axis_a", "axis_b", "axis_c", "axis_x", "axis_yz"], "semi-axis [m]"),
-                ("aspect_ratio", ["aspect_ratio"], "longest / shortest axis [-]"),
-                ("spread", ["spread_diameter"], "spread diameter [m]"),
-                ("pressure_inside", ["pressure_inside"], "mean P inside the drop [Pa]")],
-    "dam-break": [],
-    "film": [("front", ["front_position"], "front position along the slope [m]"),
-             ("front_width", ["front_width"], "front width across the slope [m]"),
-             ("front_streams", ["front_streams"], "separate streams at the front [-]")],
-    "stefan": [("front", ["front_position"], "frozen depth [m]")],
-    "sessile": [("contact_angle", ["contact_angle"], "contact angle, spherical-cap fit [deg]"),
-                ("cap", ["cap_radius", "base_radius", "cap_height"], "cap radius, base radius, height [m]")],
-}
 # plots of every run with heat transfer (columns present only then)
 THERMAL_PLOTS = [("temperature", ["temperature_min", "temperature_mean_liquid", "temperature_max"], "T [degC]"),
                  ("solid_fraction", ["solid_fraction"], "solid fraction [-]"),
@@ -297,7 +286,7 @@ def plot(run_dir: Path, out_dir: Path | None = None) -> list[str]:
     ax.set_ylabel("kinetic energy [J]")
     save(fig, "energy")
 
-    for name, cols, label in CASE_PLOTS.get(_analysis(run_dir), []) + THERMAL_PLOTS:
+    for name, cols, label in list(_case(run_dir).plots) + THERMAL_PLOTS:
         present = [c for c in cols if c in d]
         if not present:
             continue

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import step_sets
 
 from shizuku.config import CaseError, load_case
 from shizuku.physics import pressure_correction as pc
@@ -11,16 +12,6 @@ from shizuku.run import Simulation
 from shizuku.state import LIQUID, SOLID
 
 
-def _sets(sim):
-    """The step's index sets (records.Sets) of the simulation's state and lists, in its workspace."""
-    s, nl, ws = sim.state, sim.nl, sim.ws
-    ws.liquid = np.flatnonzero(s.phase == LIQUID)
-    ws.near_walls = near_walls(s.phase, nl.start, nl.nbr)
-    liquid_weight(s.phase, ws.liquid_w)
-    liquid_beside_walls(s.phase, nl.start, nl.nbr, ws.near_walls, ws.beside_walls)
-    return ws.sets()
-
-
 def _correct(sim, omega, acceleration="none", spectral_radius=0.8, trim_margin=pc.TRIM_MARGIN):
     """One position correction from P = 0 (dt = 1 ms, tolerance 1e-3, at most 300 sweeps):
     (sweeps, max density error, converged, the relaxation reached)."""
@@ -28,7 +19,7 @@ def _correct(sim, omega, acceleration="none", spectral_radius=0.8, trim_margin=p
     radius = spectral_radius if pc.ACCELERATIONS[acceleration] else 0.0
     sv = par.solver._replace(tol=1e-3, max_iter=300, warm_start=False, radius=radius, trim_margin=trim_margin)
     ws.p_floor[:] = 0.0
-    return pc.correct_positions(fields(s), pairs(sim.nl), _sets(sim), par.kernel, sv, ws.correction(), 1e-3,
+    return pc.correct_positions(fields(s), pairs(sim.nl), step_sets(sim), par.kernel, sv, ws.correction(), 1e-3,
                                 omega)[:4]
 
 

@@ -16,11 +16,11 @@ exact lattice (jitter 0) is checked to round-off.
 
 import numpy as np
 import pytest
+from conftest import step_sets
 
 from shizuku.config import config_from_tree
 from shizuku.physics import pressure_correction as pc
 from shizuku.physics import viscosity
-from shizuku.physics.walls import liquid_beside_walls, liquid_weight, near_walls
 from shizuku.records import fields, pairs
 from shizuku.run import Simulation
 from shizuku.state import LIQUID
@@ -48,15 +48,6 @@ def _periodic(jitter: float, seed: int = 11) -> Simulation:
     return sim
 
 
-def _sets(sim):
-    s, nl, ws = sim.state, sim.nl, sim.ws
-    ws.liquid = np.flatnonzero(s.phase == LIQUID)
-    ws.near_walls = near_walls(s.phase, nl.start, nl.nbr)
-    liquid_weight(s.phase, ws.liquid_w)
-    liquid_beside_walls(s.phase, nl.start, nl.nbr, ws.near_walls, ws.beside_walls)
-    return ws.sets()
-
-
 def _inner(x):
     """Rows whose supports (2.4 dx) stay clear of the periodic seams, so a polynomial field is
     smooth over them."""
@@ -79,7 +70,7 @@ def test_pressure_gradient_of_a_linear_field(jitter):
     G = np.array([300.0, -200.0, 500.0])          # Pa/m
     s.p[:] = (s.x - L / 2) @ G
     s.v[:] = 0.0
-    pc.pressure_predictor(fields(s), pairs(sim.nl), _sets(sim), par.kernel, par.solver, ws.correction(), 1.0,
+    pc.pressure_predictor(fields(s), pairs(sim.nl), step_sets(sim), par.kernel, par.solver, ws.correction(), 1.0,
                           np.zeros((s.n, 3)))
     inner = _inner(s.x)
     want = -G[None, :] / s.rho[inner, None]
@@ -155,7 +146,7 @@ def test_correction_expands_a_compressed_slab(jitter):
     s, par, ws = sim.state, sim.par, sim.ws
     sv = par.solver._replace(tol=1e-3, max_iter=300, warm_start=False)
     ws.p_floor[:] = 0.0
-    sweeps, err, ok, _, _, _ = pc.correct_positions(fields(s), pairs(sim.nl), _sets(sim), par.kernel, sv,
+    sweeps, err, ok, _, _, _ = pc.correct_positions(fields(s), pairs(sim.nl), step_sets(sim), par.kernel, sv,
                                                     ws.correction(), 1e-3, 0.5)
     bound_thickness, bound_sweeps = SLAB_BOUND[jitter]
     assert ok and err <= 1e-3 and 0 < sweeps <= bound_sweeps

@@ -91,8 +91,7 @@ class Conductors(NamedTuple):
 def ghost_temperature(F, T, wall_fixed, P, K, out):
     """out = T for liquid and solid; T_g = 2 T_s - Shepard average of the material's T for
     fixed-temperature wall particles (T_s where no material is near)."""
-    x = F.x   # (locals: records.py)
-    phase = F.phase
+    x, _, _, _, _, _, phase = F   # (read only: records.py)
     start, nbr = P
     h, sigma, _, _, box = K
     r2max = 4.0 * h * h
@@ -122,12 +121,8 @@ def enthalpy_row(x, m, th, C, P, K, a, harmonic):
     """dh_a/dt of eq. (3) over a's list (:func:`enthalpy_rate`; ``th``: :class:`Thermal`, ``C``:
     :class:`Conductors`); ``harmonic``: the pair conductance :func:`conductance_harmonic`, else
     :func:`conductance_paper` (a constant in each compiled loop)."""
-    T = th.T   # (locals: records.py)
-    k = th.k
-    rho_n = C.rho_n
-    cap = C.cap
-    dif = C.dif
-    conducts = C.conducts
+    T, k, _, _ = th   # (locals, read only: records.py)
+    rho_n, cap, dif, conducts = C
     start, nbr = P
     h, _, _, sigma_v, box = K
     rho_a = rho_n[a]
@@ -151,11 +146,8 @@ def enthalpy_row(x, m, th, C, P, K, a, harmonic):
 @njit(parallel=True, fastmath=True, cache=True)
 def conductors(F, th, rho0, out):
     """The :class:`Conductors` of every particle, and dh/dt = 0 in ``out`` for the walls."""
-    rho = F.rho   # (locals: records.py)
-    phase = F.phase
-    cp = th.cp
-    k = th.k
-    wall_fixed = th.wall_fixed
+    _, _, _, rho, _, _, phase = F   # (read only: records.py)
+    _, k, cp, wall_fixed = th
     n = rho.shape[0]
     rho_n = np.empty(n)
     cap = np.empty(n)

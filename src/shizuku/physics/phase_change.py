@@ -72,13 +72,7 @@ def update(enthalpy, T, phase, v, k, cp, mat):
     """Phase and temperature of every liquid and solid particle from its enthalpy (in place);
     ``mat``: :class:`Material`.  A particle that changes phase stops and takes the new phase's
     conductivity and specific heat."""
-    t_melt = mat.t_melt
-    latent = mat.latent
-    k_solid = mat.k_solid
-    c_solid = mat.c_solid
-    k_liquid = mat.k_liquid
-    c_liquid = mat.c_liquid
-    melting = mat.melting
+    t_melt, latent, k_solid, c_solid, k_liquid, c_liquid, melting = mat   # (scalars: records.py)
     for a in prange(enthalpy.shape[0]):
         ph = phase[a]
         if ph == WALL:

@@ -74,7 +74,7 @@ from ..records import Pairs
 from ..registry import Registry
 from ..state import LIQUID
 from .density import density_at, neighbour_density
-from .walls import extrapolate_from_liquid, liquid_beside_walls
+from .walls import extrapolate_from_liquid
 
 
 class Solver(NamedTuple):

@@ -42,7 +42,6 @@ from typing import NamedTuple
 from numba import njit, prange
 
 from ..kernels import dw_over_r, pair_vector, w
-from ..state import LIQUID
 from .density import neighbour_volumes
 from ..registry import Registry
 from .pressure_correction import apply_shift
@@ -77,17 +76,10 @@ def shift_vectors(F, P, idx, K, sh, band, normal, out):
     free surface, |out_a| <= sh.cap, for the liquid particles ``idx`` (``sh``: :class:`Shifting`).
     (No test of the distance in the pair loop: W and its gradient are 0 beyond the support,
     kernels.w.)"""
-    x = F.x   # (locals: records.py)
-    m = F.m
-    rho = F.rho
-    phase = F.phase
+    x, _, m, rho, _, _, phase = F   # (read only: records.py)
     start, nbr = P
     h, sigma, sigma_g, _, box = K
-    rho0 = sh.rho0
-    w_dx = sh.w_dx
-    coeff = sh.coeff
-    cap = sh.cap
-    hops = sh.hops
+    rho0, w_dx, coeff, cap, hops = sh
     n = x.shape[0]
     for a in prange(n):
         out[a, 0] = 0.0

@@ -83,6 +83,25 @@ def subset_lists(x: np.ndarray, idx: np.ndarray, radius: float, lo, hi, periodic
     return idx, nl, xs
 
 
+@njit(inline="always", fastmath=True, cache=True)
+def shepard_sums(x, start, nbr, kern, a, weight, values):
+    """(sum_b W_ab weight_b, sum_b W_ab weight_b values_b) over a itself (W(0)) and its list:
+    the two sums of a kernel-weighted (Shepard) mean of ``values`` over the particles with
+    ``weight`` 1.0 (0.0: left out, a weight rather than a branch, so the loop vectorises);
+    ``kern``: (h, sigma, box).  (No test of the distance: W is 0 beyond the support, kernels.w.)"""
+    h, sigma, box = kern
+    w0 = w(0.0, h, sigma) * weight[a]
+    wsum = w0
+    vsum = w0 * values[a]
+    for k in range(start[a], start[a + 1]):
+        b = nbr[k]
+        dx, dy, dz = pair_vector(x, x, a, b, box)
+        wt = w(math.sqrt(dx * dx + dy * dy + dz * dz), h, sigma) * weight[b]
+        wsum += wt
+        vsum += wt * values[b]
+    return wsum, vsum
+
+
 @njit(parallel=True, fastmath=True, cache=True)
 def smooth_on_surface(xs, start, nbr, h, sigma, box, kappa_raw, okf, kappa):
     """kappa_i = sum_j kappa_raw_j W_ij / sum_j W_ij over surface neighbours within 2h with a valid
@@ -90,16 +109,9 @@ def smooth_on_surface(xs, start, nbr, h, sigma, box, kappa_raw, okf, kappa):
     (subset_lists: ``xs`` its positions, contiguous, not read through an index into all
     particles).  (The fit radius exceeds 2h; W is 0 beyond it by itself, kernels.w, so the
     distance is not tested.)"""
-    w0 = w(0.0, h, sigma)
+    kern = (h, sigma, box)
     for i in prange(xs.shape[0]):
-        wsum = w0 * okf[i]
-        ksum = wsum * kappa_raw[i]
-        for k in range(start[i], start[i + 1]):
-            j = nbr[k]
-            dx, dy, dz = pair_vector(xs, xs, i, j, box)
-            wt = w(math.sqrt(dx * dx + dy * dy + dz * dz), h, sigma) * okf[j]
-            wsum += wt
-            ksum += wt * kappa_raw[j]
+        wsum, ksum = shepard_sums(xs, start, nbr, kern, i, okf, kappa_raw)
         kappa[i] = ksum / wsum if wsum > 0.0 else 0.0
 
 
@@ -123,14 +135,10 @@ def csf_acceleration(F, P, idx, K, cv, gamma, s0, kappa_band, acc):
     surface particles' weights are summed as W_ab * [b is a surface particle], a float mask, not
     behind a test of is_surf[b] in the loop (which kept it from vectorising), and the distance
     is not tested (W is 0 beyond the support, kernels.w)."""
-    x = F.x   # (locals: records.py)
-    rho = F.rho
+    x, _, _, rho, _, _, _ = F   # (read only: records.py)
     start, nbr = P
     h, sigma, _, _, box = K
-    kappa_p = cv.kappa
-    is_surf = cv.is_surf
-    kappa_own = cv.kappa_bump
-    grad_c = cv.grad_c
+    kappa_p, is_surf, kappa_own, grad_c = cv
     n = x.shape[0]
     surf_w = np.empty(n)
     for a in prange(n):
@@ -139,20 +147,10 @@ def csf_acceleration(F, P, idx, K, cv, gamma, s0, kappa_band, acc):
         acc[a, 2] = 0.0
         kappa_band[a] = 0.0
         surf_w[a] = 1.0 if is_surf[a] else 0.0
+    kern = (h, sigma, box)
     for i in prange(idx.shape[0]):
         a = idx[i]
-        wsum = 0.0
-        ksum = 0.0
-        if is_surf[a]:
-            w0 = w(0.0, h, sigma)
-            wsum += w0
-            ksum += w0 * kappa_p[a]
-        for k in range(start[a], start[a + 1]):
-            b = nbr[k]
-            dx, dy, dz = pair_vector(x, x, a, b, box)
-            wt = w(math.sqrt(dx * dx + dy * dy + dz * dz), h, sigma) * surf_w[b]
-            wsum += wt
-            ksum += wt * kappa_p[b]
+        wsum, ksum = shepard_sums(x, start, nbr, kern, a, surf_w, kappa_p)
         if wsum == 0.0:
             continue
         kap = ksum / wsum + kappa_own[a]

@@ -84,17 +84,11 @@ class ContactLine(NamedTuple):
 def contact_line_acceleration(F, P, K, fit, young, acc, line):
     """acc_a += gamma (cos theta_e - cos theta_d) t dx / m_a on contact-line particles (``fit``:
     :class:`SurfaceFit`, ``young``: :class:`Young`); writes ``line`` (:class:`ContactLine`)."""
-    x = F.x   # (locals: records.py)
-    m = F.m
-    phase = F.phase
+    x, _, m, _, _, _, phase = F   # (read only; the written arrays one a statement: records.py)
     start, nbr = P
     h, sigma, _, _, box = K
-    is_surf = fit.is_surf
-    nfit = fit.nfit
-    fit_ok = fit.fit_ok
-    gamma = young.gamma
-    cos_e = young.cos_e
-    dx = young.dx
+    is_surf, nfit, fit_ok = fit
+    gamma, cos_e, dx = young
     cos_d = line.cos_d
     on_line = line.on_line
     n = x.shape[0]
