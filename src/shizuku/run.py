@@ -27,10 +27,9 @@ import numpy as np
 from . import analysis, geometry, neighbors, timestep
 from .config import Config, config_to_toml, load_case
 from .errors import CaseError, SimulationError
-from .io import checkpoint as ckpt
-from .io import vtk
 from .io.atomic import write_text
-from .io.diagnostics import Diagnostics, read_csv
+from .io.diagnostics import read_csv
+from .io.output import CHECKPOINT, RunOutput
 from .kernels import lattice_moments, mcg_moment, sigma3d
 from .kernels import w as w_scalar
 from .physics import heat as heat_mod
@@ -45,7 +44,6 @@ from .state import LIQUID, SOLID, WALL, ParticleState, all_finite, any_outside
 from .runstate import ActiveRegion, IntervalStats, RunStats
 from .step import Params, StepInfo, Workspace, advance
 
-CHECKPOINT = "checkpoint.h5"
 # the arrays a step changes (kept to restore the last good state when a step fails its checks);
 # the thermal ones change only with heat transfer
 _STEP_CHANGES = ("x", "v", "p", "rho")
@@ -128,9 +126,7 @@ class Simulation:
         self.walls = geometry.build_walls(cfg)
         self.t = 0.0
         self.step = 0
-        self.frame = 0
         self.next_output = 0.0
-        self.pvd: list[tuple[float, str]] = []
         self.stats = RunStats()
         self._interval = IntervalStats()
         self.nl = None
@@ -139,7 +135,8 @@ class Simulation:
         self._guard_rows = np.zeros(0, np.int64)   # liquid with a wall in its list (rebuild, _guard)
         self._periodic = np.asarray(cfg.domain.periodic, np.bool_)
         self.grid_lo = self.grid_hi = None
-        self.diag = Diagnostics(self.out / "diagnostics.csv" if self.out else Path("/dev/null"))
+        self.output = RunOutput(self.out, cfg.output.frames, cfg.output.include_walls)
+        self.diag = self.output.diag
         self.dt_last = cfg.time.dt_max
         self.lims: dict[str, float] = {k: math.inf for k in timestep.LIMITS}
         self.lim_name = "max"
@@ -452,24 +449,19 @@ class Simulation:
                 "temperature_max": float(s.T[mat].max()) if n_mat else math.nan,
                 "temperature_mean_liquid": float(np.mean(s.T[liq])) if liq.any() else math.nan}
 
+    @property
+    def frame(self) -> int:
+        """Output rows written so far (RunOutput)."""
+        return self.output.frame
+
     def write_output(self, final: bool = False) -> None:
+        """An output row: a frame, a diagnostics row and (at every interval, or ``final``) a
+        checkpoint; in memory (no output folder) the diagnostics row alone."""
         if self.out is None:
             self.diag.add(self.diag_row())
             self._reset_interval()
             return
-        s = self.state
-        if self.cfg.output.frames:
-            sel = np.ones(s.n, bool) if self.cfg.output.include_walls else s.phase != WALL
-            sel = np.flatnonzero(sel)
-            sel = sel[np.argsort(s.id[sel], kind="stable")]
-            name = f"frames/frame_{self.frame:05d}.vtu"
-            vtk.write_vtu(self.out / name, s.x[sel], self.point_data(sel))
-            if self.frame == 0 and not self.cfg.output.include_walls:
-                wall = np.flatnonzero(s.phase == WALL)   # once, for pictures (walls do not move)
-                vtk.write_vtu(self.out / "frames" / "walls.vtu", s.x[wall], self.point_data(wall))
-            self.pvd.append((self.t, name))
-            vtk.write_pvd(self.out / "particles.pvd", self.pvd)
-        self.frame += 1
+        self.output.write_frame(self.state, self.t, self.point_data)
         self.diag.add(self.diag_row())
         self.diag.write()
         self._reset_interval()
@@ -485,17 +477,16 @@ class Simulation:
         self._interval = IntervalStats()
 
     def write_checkpoint(self) -> None:
-        meta = {"time": self.t, "step": self.step, "frame": self.frame, "next_output": self.next_output,
-                "pvd": json.dumps(self.pvd), "stats": json.dumps(self.stats.to_dict()), "mass0": self.mass0,
+        meta = {"time": self.t, "step": self.step, "next_output": self.next_output,
+                "stats": json.dumps(self.stats.to_dict()), "mass0": self.mass0,
                 "dt_last": self.dt_last, "initial": json.dumps(self.initial)}
-        ckpt.write(self.out / CHECKPOINT, self.state, meta)
+        self.output.write_checkpoint(self.state, meta)
 
     def restore(self) -> None:
-        s, meta = ckpt.read(self.out / CHECKPOINT)
+        s, meta = self.output.read_checkpoint()
         self.state = s
-        self.t, self.step, self.frame = float(meta["time"]), int(meta["step"]), int(meta["frame"])
+        self.t, self.step = float(meta["time"]), int(meta["step"])
         self.next_output = float(meta["next_output"])
-        self.pvd = [tuple(e) for e in json.loads(meta["pvd"])]
         self.stats = RunStats.from_dict(json.loads(meta["stats"]))
         self.mass0 = float(meta["mass0"])
         self.dt_last = float(meta["dt_last"])
@@ -534,9 +525,10 @@ class Simulation:
     def run(self, end_time: float, progress=None) -> dict:
         interval = self.cfg.case.output_interval
         if self.step == 0 and self.frame == 0:
-            self.next_output = 0.0
-            self.write_output()
+            # the first output row, at t = 0; its checkpoint records the next output time, so a
+            # run resumed from it goes on to that time
             self.next_output = interval
+            self.write_output()
         old = self._install_signals()
         t_wall = _time.perf_counter()
         status = "completed"

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import meshio
+import pytest
 import numpy as np
 
 from shizuku.io import checkpoint
@@ -103,3 +104,26 @@ def test_sigint_writes_checkpoint_and_interim_summary(tmp_path):
     subprocess.run(_cli("run", "--resume", str(out), "--quiet"), check=True)
     done = json.loads((out / "summary.json").read_text())
     assert done["status"] == "completed" and np.isclose(done["time"], 0.25)
+
+
+def test_resume_from_the_first_checkpoint(tmp_path, monkeypatch):
+    """A run killed before its first step leaves the checkpoint of its first output row (t = 0);
+    resumed from it, the run goes on to its end (the checkpoint records the next output time)."""
+    import shizuku
+    from shizuku.run import Simulation
+
+    own = Simulation.do_step
+
+    def killed(self, end_time):
+        raise SystemExit("killed")   # not caught by the run loop: nothing more is written
+
+    monkeypatch.setattr(Simulation, "do_step", killed)
+    cfg = shizuku.load_case("poiseuille", overrides={"case.end_time": 0.025, "case.output_interval": 0.0125})
+    with pytest.raises(SystemExit):
+        shizuku.run(cfg, out=tmp_path / "r")
+    assert (tmp_path / "r" / "checkpoint.h5").exists()
+    monkeypatch.setattr(Simulation, "do_step", own)
+    res = shizuku.resume(tmp_path / "r")
+    assert res.summary["status"] == "completed"
+    assert res.summary["time"] == pytest.approx(0.025)
+    assert res.summary["steps"] > 0
