@@ -92,10 +92,9 @@ cfg = shizuku.load_case("dam-break", overrides={"numerics.dx": dx, "fluid.viscos
 '''
 # shizuku's settings in the comparison: its defaults (Delta t <= 1 ms, every step converged to a
 # max compression of 0.1 %), and "shizuku-matched": DFSPH's time-step cap (cflMaxTimeStepSize, 5 ms)
-# and a max-compression tolerance of 0.5 %, which left the end state's compression below DFSPH's
-# in max (0.50 % against 6.7-8.1 %) and mean (0.047 % against 0.13 %) when chosen (2026-12-17,
-# tolerances 0.2 / 0.5 / 1 / 3 %: mean 0.017 / 0.047 / 0.098 / 0.29 %): the issue's "at equal or
-# better density error".  Both rows' errors are in the table, beside DFSPH's.
+# and a max-compression tolerance of 0.5 %, which leaves the end state's compression below DFSPH's
+# in max and mean: a comparison at equal or better density error.  Both rows' errors are in the
+# table, beside DFSPH's.
 SHIZUKU_SETTINGS = {
     "shizuku": {},
     "shizuku-matched": {"time.dt_max": 5.0e-3, "solver.density_tolerance": 5.0e-3},

@@ -5,7 +5,7 @@
 RUN_DIR holds ``config.toml`` and ``checkpoint.h5`` (any finished or interrupted run); it is
 copied to a scratch folder first, so the run itself is left untouched.  For N steps the script
 records the change of the liquid's kinetic energy made by each velocity-changing stage of
-``step.advance``: the warm-start pressure predictor (the previous step's pressure gradient), the
+``step.PIPELINE``: the warm-start pressure predictor (the previous step's pressure gradient), the
 surface-tension force, the viscous term, and the velocity update from the position correction.
 Each change is split into the part carried by the best-fitting linear velocity field
 v = v_cm + L (r - r_cm) (mass-weighted least squares; for a free drop this is its l = 2 shape
@@ -15,8 +15,7 @@ With ``--area`` it also prints every 50 steps the linear part of the kinetic ene
 surface energy gamma A (A: area of the colour function's level 1/2), whose sum is the energy of
 the shape oscillation.
 
-It prints plain text; nothing here is timed.  Findings it was written for: docs/method.md,
-"Known limitations" (droplet-collision at full resolution).
+It prints plain text; nothing here is timed.
 """
 
 from __future__ import annotations
@@ -31,7 +30,6 @@ import numpy as np
 from shizuku import step as step_module
 from shizuku.analysis import colour_grid, level_set_area
 from shizuku.config import load_case
-from shizuku.physics import pressure_correction, surface_tension, viscosity
 from shizuku.run import Simulation
 from shizuku.state import LIQUID
 
@@ -62,21 +60,18 @@ def main() -> None:
     sim.next_output = np.inf
     changes: dict[str, list] = {}
 
-    def recorded(fn, key):
-        def wrapper(*args, **kw):
+    def recorded(name, stage):
+        def wrapper(st):
             before = kinetic_parts(sim.state)
-            out = fn(*args, **kw)
-            changes.setdefault(key, []).append(kinetic_parts(sim.state) - before)
-            return out
+            stage(st)
+            changes.setdefault(name, []).append(kinetic_parts(sim.state) - before)
         return wrapper
 
-    # the stages are looked up as module attributes at call time, so wrapping them here is enough
-    # (the predictor's velocity: its own pass, or applied from the free-surface detection's fused sum)
-    pressure_correction.pressure_predictor = recorded(pressure_correction.pressure_predictor, "pressure predictor")
-    pressure_correction.add_pressure_velocity = recorded(pressure_correction.add_pressure_velocity, "pressure predictor")
-    viscosity.apply_viscosity = recorded(viscosity.apply_viscosity, "viscous term")
-    step_module._velocity_update = recorded(step_module._velocity_update, "position correction")
-    surface_tension.SurfaceTension.accelerate = recorded(surface_tension.SurfaceTension.accelerate, "surface tension")
+    # the velocity-changing stages of the step's pipeline (step.PIPELINE, read by step.advance at
+    # each call), each wrapped to record the kinetic energy it adds
+    changing = ("pressure predictor", "surface tension", "viscous term", "velocity update")
+    step_module.PIPELINE = tuple((name, recorded(name, stage) if name in changing else stage)
+                                 for name, stage in step_module.PIPELINE)
 
     t0 = sim.t
     ke0 = kinetic_parts(sim.state)

@@ -13,7 +13,7 @@ on the same neighbour lists:
   liquid beside walls it reads, walls.liquid_beside_walls, from the lists' wall rows);
 * ``shift pass`` — the correction's pressure-gradient displacement pass.
 
-Prints list entries per second for each and the ratio to the ceiling (issue 6 target: >= 60 %),
+Prints list entries per second for each and the ratio to the ceiling,
 for 1 and 2 threads.
 """
 

@@ -9,8 +9,7 @@ the next ``--steps`` steps hands the correction's inputs, copied, to every ``--v
 (``acceleration:relaxation[:spectral_radius]``, e.g. ``chebyshev:0.45:0.8``) before the step's own
 correction runs. Every variant starts from the same positions, pressures and lists, so the sweep
 counts compare the settings on identical problems; the trajectory is the case's own. Prints the
-mean sweeps per step and the steps at the cap for each variant and for the case's own setting
-(measured with it: docs/method.md, the Chebyshev acceleration's table).
+mean sweeps per step and the steps at the cap for each variant and for the case's own setting.
 """
 
 from __future__ import annotations

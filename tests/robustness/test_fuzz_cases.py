@@ -1,4 +1,4 @@
-"""Property-based input robustness (issue 7): malformed and random case files fed to
+"""Property-based input robustness: malformed and random case files fed to
 ``shizuku check`` and ``shizuku run`` give either a valid result or one clean paragraph with exit
 status 2 — never a traceback, never a hang on an absurd particle count."""
 

@@ -1,4 +1,4 @@
-"""kill -9 at random moments, resume, and compare with an uninterrupted run (issue 7): every file
+"""kill -9 at random moments, resume, and compare with an uninterrupted run: every file
 stays readable, and the final state is bit-for-bit the uninterrupted one."""
 
 from __future__ import annotations

@@ -1,10 +1,9 @@
-"""Runs are deterministic whatever the thread count (issue 7): every parallel loop writes only its
+"""Runs are deterministic whatever the thread count: every parallel loop writes only its
 own particle and sums its neighbours in list order, so 1 and 2 threads give the same bits.
 
 Both compared runs must execute the same machine code: numba optimises a kernel it compiles in
 the running process differently from the same kernel loaded from its cache (numba issue #10617),
-which with fastmath changes the last bits (measured 2026-12-16: |dp| 2e-13 Pa after 10 steps of
-this case, at the code of b326a1d and after it).  A first run fills the cache, so that the two
+which with fastmath changes the last bits.  A first run fills the cache, so that the two
 compared runs both load it whatever ran before them."""
 
 import os

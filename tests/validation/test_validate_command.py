@@ -1,4 +1,4 @@
-"""``shizuku validate --quick`` runs the SPEC §4 table and reports every row (issue 5): the
+"""``shizuku validate --quick`` runs the SPEC §4 table and reports every row: the
 implemented checks are measured, none left out; the exit status says whether all pass, and all
 must pass."""
 
@@ -24,4 +24,4 @@ def test_validate_quick_lists_every_check(tmp_path):
     assert (tmp_path / "report.html").exists()
     failed = [c["name"] for c in rows if c["status"] != "pass"]
     assert r.exit_code == (0 if not failed else 1)
-    assert not failed, f"validate --quick: failing rows {failed}"   # issue 5: --quick passes in CI
+    assert not failed, f"validate --quick: failing rows {failed}"   # --quick passes in CI
