@@ -40,7 +40,8 @@ from .physics.pressure_correction import lattice_diagonal, solver_settings
 from .physics.shifting import BAND_HOPS, Shifting
 from .physics.viscosity import Viscous
 from .records import Kernel, fields, pairs
-from .state import LIQUID, SOLID, WALL, ParticleState, all_finite, any_outside
+from .state import LIQUID, SOLID, WALL, ParticleState
+from .checks import Domain, StepChecks
 from .runstate import ActiveRegion, IntervalStats, RunStats
 from .step import Params, StepInfo, Workspace, advance
 
@@ -197,7 +198,9 @@ class Simulation:
             pad = 2 * self.par.h
             self.lo = self.state.x.min(axis=0) - pad
             self.hi = self.state.x.max(axis=0) + pad
-        outside = self._outside(self.state.x[self.state.phase == LIQUID])
+        self.domain = Domain(self.lo, self.hi, self._periodic)
+        self.checks = StepChecks(self.walls, self.domain, self.cfg.heat.enabled)
+        outside = self.domain.outside(self.state.x[self.state.phase == LIQUID])
         if outside.any():
             raise CaseError(f"{int(outside.sum())} liquid particles start outside the domain [domain.lo, domain.hi].")
 
@@ -209,12 +212,6 @@ class Simulation:
             self.heat = heat_mod.HeatTransfer(self.cfg.heat.conduction, [w.thermal == "fixed" for w in self.cfg.wall],
                                               self.cfg.phase_change, c_liquid=self.cfg.fluid.specific_heat,
                                               k_liquid=self.cfg.fluid.conductivity)
-
-    def _outside(self, x: np.ndarray) -> np.ndarray:
-        per = np.asarray(self.cfg.domain.periodic)
-        out = (x < self.lo) | (x > self.hi)
-        out[:, per] = False
-        return out.any(axis=1)
 
     # -- neighbours -----------------------------------------------------------------------
     def rebuild(self) -> None:
@@ -291,32 +288,20 @@ class Simulation:
                                   f"max |v| = {vmax:.3g} m/s.")
         return dt, vmax
 
-    # -- checks (plain numpy, outside fastmath kernels, so NaN tests are not optimised away) --
+    # -- checks (checks.py) ------------------------------------------------------------------
     def check(self) -> None:
+        """The step's tests (checks.StepChecks); a liquid particle outside the domain is removed
+        where domain.on_exit = "remove" (the one change a check makes, so it comes last: a failing
+        check never follows it, and the step's backup needs only the arrays the step changes)."""
         s = self._head()
-        liq = s.phase == LIQUID
-        # wall particles do not move and take their pressure (and ghost values) from the liquid:
-        # only the liquid and solid rows need the test
-        for name in ("x", "v", "p", "rho") + (("T", "enthalpy") if self.heat is not None else ()):
-            if not all_finite(getattr(s, name), s.phase):   # (compiled, no fastmath; the list only on failure)
-                mat = np.flatnonzero(s.phase != WALL)
-                a = getattr(s, name)[mat]
-                bad = ~np.isfinite(a if a.ndim == 1 else a.sum(axis=1))
-                self._fail(f"non-finite {name} (NaN or Inf)", mat[np.flatnonzero(bad)])
-        for i, w in enumerate(self.walls):
-            inside = w.inside(s.x, self.t, rows=liq)   # (the liquid rows only, read in place)
-            if inside.any():
-                self._fail(f"liquid particle crossed into wall[{i}]", np.flatnonzero(inside))
-        # last, as removing particles (on_exit = "remove") is the one change a check makes: a
-        # failing check never follows it, so the step's backup needs only the arrays it changes
-        if not any_outside(s.x, s.phase, self.lo, self.hi, self._periodic):
-            return
-        idx = np.flatnonzero(liq)
-        out = self._outside(s.x[idx])
-        if out.any() and self.cfg.domain.on_exit == "remove":
-            self._remove(idx[out])
-        elif out.any():
-            self._fail("particle left the domain", idx[out])
+        bad = self.checks.broken(s, self.t)
+        if bad is not None:
+            self._fail(*bad)
+        out = self.checks.outside(s)
+        if out.size and self.cfg.domain.on_exit == "remove":
+            self._remove(out)
+        elif out.size:
+            self._fail("particle left the domain", out)
 
     def _remove(self, which: np.ndarray) -> None:
         """domain.on_exit = 'remove': delete the liquid particles ``which`` (left the domain)."""
