@@ -376,11 +376,10 @@ def chebyshev_increments(F, idx, ws, rho0, om):
     position-based dynamics by Wang 2015, ACM TOG 34(6) 246, eq. 11) in increments:
     x_{k+1} = om_{k+1} (x_k + dx_k - x_{k-1}) + x_{k-1}, x = P (the positions move by the shift of
     the increment, which is linear in it).  :func:`chebyshev_weight` gives om."""
-    dp = ws.dp   # (locals: records.py)
+    dp = ws.dp   # (written; one a statement: records.py)
     prev = ws.prev
+    _, _, _, rho, p, _, _ = F   # (read only)
     p_floor = ws.p_floor
-    p = F.p
-    rho = F.rho
     for i in prange(idx.shape[0]):
         a = idx[i]
         if om == 1.0 or inactive(rho[a] - rho0, p[a], p_floor[a]):

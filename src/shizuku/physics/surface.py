@@ -150,8 +150,7 @@ def _renormalisation_pass(with_p: bool):
 
     @njit(parallel=True, fastmath=True, cache=True)
     def run(F, P, idx, K, vol, out, coef, grad_p):
-        x = F.x   # (locals: records.py)
-        m = F.m
+        x, _, m, _, _, _, _ = F   # (read only; the written arrays one a statement: records.py)
         lam = out.lam
         normal = out.normal
         grad_c = out.grad_c
