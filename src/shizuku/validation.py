@@ -152,6 +152,15 @@ def _run_case(name, overrides, out):
     return run(load_case(name, overrides), out=out, force=True)
 
 
+FINE_HEAT = {"numerics.dx": 2.5e-4}   # the heat rows' spacing without --quick
+
+
+def _heat_case(name, quick, out):
+    """(result, summary) of a heat case run to its end, at the case's spacing with --quick."""
+    res = _run_case(name, {} if quick else FINE_HEAT, out / name)
+    return res, res.summary
+
+
 def check_hydrostatic(quick, out):
     c = Check("hydrostatic tank at rest", "P = rho g (H - z)", "rms error < 2 % of rho g H; density error < 0.1 %")
     res = _run_case("hydrostatic", {} if quick else {"case.end_time": 0.4}, out / "hydrostatic")
@@ -306,8 +315,7 @@ def check_collision(quick, out):
 
 def check_conduction(quick, out):
     c = Check("heat conduction", "semi-infinite slab, T = T_s + (T_i - T_s) erf(x / 2 sqrt(alpha t))", "< 2 %")
-    res = _run_case("conduction-slab", {} if quick else {"numerics.dx": 2.5e-4}, out / "conduction-slab")
-    s = res.summary
+    res, s = _heat_case("conduction-slab", quick, out)
     c.measured = (f"max |T - T_ref| = {100 * s['temperature_max_error']:.2f} % of |T_i - T_s| (rms "
                   f"{100 * s['temperature_rms_error']:.2f} %) at t = {s['time']:.4g} s, diffusion length "
                   f"{1e3 * s['diffusion_length']:.2f} mm")
@@ -323,8 +331,7 @@ def check_conduction(quick, out):
 
 def check_stefan(quick, out):
     c = Check("solidification", "two-phase Stefan problem, Neumann solution for the front", "front within 5 %")
-    res = _run_case("stefan", {} if quick else {"numerics.dx": 2.5e-4}, out / "stefan")
-    s = res.summary
+    res, s = _heat_case("stefan", quick, out)
     c.measured = (f"front {1e3 * s['front_position_1']:.3f} mm vs {1e3 * s['front_reference_1']:.3f} mm at "
                   f"t = {s['front_time_1']:.4g} s ({100 * s['front_error_1']:+.2f} %), {1e3 * s['front_position_2']:.3f} mm "
                   f"vs {1e3 * s['front_reference_2']:.3f} mm at t = {s['front_time_2']:.4g} s "

@@ -20,6 +20,13 @@ def _lattice_offsets(hf):
     return np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])
 
 
+def _normalised_lattice(hf):
+    """(offsets d, distances r, S, K) of a full lattice around a particle (dx = 1)."""
+    S, K, _ = lattice_moments(hf)
+    d = _lattice_offsets(hf)
+    return d, np.linalg.norm(d, axis=1), S, K
+
+
 @pytest.mark.parametrize("hf", [1.2, 1.5, 2.0])
 def test_raw_normalisation_and_zero_gradient_sum(hf):
     h = hf  # dx = 1
@@ -39,9 +46,7 @@ def test_default_h_within_spec_tolerance():
 
 def test_normalised_density_is_exact_on_lattice():
     hf = 1.2
-    S, K, L = lattice_moments(hf)
-    d = _lattice_offsets(hf)
-    r = np.linalg.norm(d, axis=1)
+    d, r, S, K = _normalised_lattice(hf)
     sig = sigma3d(hf) / S
     assert abs(sum(w(ri, hf, sig) for ri in r) - 1.0) < 1e-12
 
@@ -64,9 +69,7 @@ def test_gradient_matches_finite_difference():
 def test_gradient_of_linear_field_on_lattice():
     """sum_b V_b (f_b - f_a) grad_a W_ab = grad f for f linear, with the K normalisation."""
     hf = 1.2
-    S, K, L = lattice_moments(hf)
-    d = _lattice_offsets(hf)
-    r = np.linalg.norm(d, axis=1)
+    d, r, S, K = _normalised_lattice(hf)
     sig_g = sigma3d(hf) / K
     c = np.array([0.3, -1.7, 2.5])
     f = _grad_factors(r, hf, sig_g)
