@@ -1,98 +1,19 @@
-"""Case metrics for summary.json, chosen by ``case.analysis`` from a registry of named functions.
-
-Each function gets the configuration and the final particle state and returns a flat dict of
-JSON-serialisable numbers; the run loop adds the metrics common to every case.
-"""
+"""Drops: the static, oscillating, sessile and colliding drops' shape, volume, period, damping
+and contact angle; their diagnostics columns, summary metrics and validation rows."""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 from numba import njit
 
-from .kernels import lattice_sum, sigma3d, w
-from .neighbors import connected_components
-from .physics import wetting
-from .physics.phase_change import solid_fraction_by_enthalpy
-from .registry import Registry
-from .state import LIQUID, SOLID, WALL, ParticleState
-
-
-def hydrostatic(cfg, s: ParticleState) -> dict:
-    """Pressure against P = rho0 |g| (H - z) in a tank at rest (SPEC §4).
-
-    H is the top of the liquid block (its initial free surface), z measured upwards against g."""
-    b = cfg.body[0]
-    g = np.asarray(cfg.physics.gravity, float)
-    gmag = float(np.linalg.norm(g))
-    up = -g / gmag
-    liq = s.phase == LIQUID
-    top = float(np.max(np.asarray(b.hi) @ up)) if hasattr(b, "hi") else float(s.x[liq] @ up).max()
-    bottom = float(np.min(np.asarray(b.lo) @ up)) if hasattr(b, "lo") else float((s.x[liq] @ up).min())
-    rho0 = cfg.fluid.density
-    scale = rho0 * gmag * (top - bottom)
-    z = s.x[liq] @ up
-    ref = rho0 * gmag * (top - z)
-    err = s.p[liq] - ref
-    return {
-        "pressure_rms_error": float(np.sqrt(np.mean(err ** 2)) / scale),
-        "pressure_max_error": float(np.max(np.abs(err)) / scale),
-        "pressure_scale_rho_g_H": scale,
-        "pressure_gradient_ratio": float(-np.polyfit(z, s.p[liq], 1)[0] / (rho0 * gmag)),
-        "liquid_height": top - bottom,
-    }
-
-
-def poiseuille_velocity(zeta: np.ndarray, t: float, L: float, F: float, nu: float, terms: int = 200) -> np.ndarray:
-    """Start-up plane Poiseuille flow between plates at zeta = 0 and L driven by body force F
-    (Morris, Fox & Zhu 1997, J. Comput. Phys. 136, eq. 21):
-
-        u(zeta, t) = F/(2 nu) zeta (L - zeta)
-                     - sum_n 4 F L^2 / (nu pi^3 (2n+1)^3) sin(pi zeta (2n+1) / L) exp(-(2n+1)^2 pi^2 nu t / L^2)
-    """
-    u = F / (2 * nu) * zeta * (L - zeta)
-    for n in range(terms):
-        k = 2 * n + 1
-        u -= 4 * F * L ** 2 / (nu * math.pi ** 3 * k ** 3) * np.sin(math.pi * zeta * k / L) * math.exp(-k * k * math.pi ** 2 * nu * t / L ** 2)
-    return u
-
-
-def poiseuille(cfg, s: ParticleState, t: float) -> dict:
-    """L2 error of the x-velocity profile against the series solution, plates bounding body[0] in z."""
-    b = cfg.body[0]
-    z0, z1 = b.lo[2], b.hi[2]
-    F = cfg.physics.gravity[0]
-    nu = cfg.fluid.viscosity / cfg.fluid.density
-    liq = s.phase == LIQUID
-    zeta = s.x[liq, 2] - z0
-    u_ex = poiseuille_velocity(zeta, t, z1 - z0, F, nu)
-    u = s.v[liq, 0]
-    steady = F / (8 * nu) * (z1 - z0) ** 2
-    return {
-        "velocity_l2_error": float(np.sqrt(np.sum((u - u_ex) ** 2) / np.sum(u_ex ** 2))),
-        "velocity_max": float(u.max()),
-        "velocity_max_exact": float(u_ex.max()),
-        "velocity_max_steady": float(steady),
-        "transverse_velocity_max": float(np.abs(s.v[liq, 1:]).max()),
-    }
-
-
-def dam_break(cfg, s: ParticleState) -> dict:
-    """Front position (largest x of the liquid, measured from the column's back wall) and height."""
-    b = cfg.body[0]
-    liq = s.phase == LIQUID
-    x0 = b.lo[0]
-    width = b.hi[0] - b.lo[0]
-    front = float(s.x[liq, 0].max() - x0)
-    return {
-        "front_position": front,
-        "front_position_over_width": front / width,
-        "liquid_height_max": float(s.x[liq, 2].max() - b.lo[2]),
-    }
+from ..kernels import lattice_sum, sigma3d, w
+from ..neighbors import connected_components
+from ..physics import wetting
+from ..state import LIQUID, ParticleState
+from .rows import Check, _plot, _plot_series, _run_case
 
 
 def ellipsoid_axes(x: np.ndarray, dx: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -335,7 +256,22 @@ def droplet(cfg, s: ParticleState, t: float, diag: dict | None = None, initial: 
     return out
 
 
-# -- sessile drop: contact angle from a spherical-cap fit ------------------------------------
+def droplet_initial(cfg, s: ParticleState) -> dict:
+    """The drop's volume at t = 0 (moment ellipsoids and M / rho0) and when its oscillation is counted from."""
+    return {"initial_volume": initial_drop_volume(cfg, s), "oscillation_from": oscillation_start(cfg),
+            "liquid_volume": float(s.m[s.phase == LIQUID].sum()) / cfg.fluid.density}
+
+
+def oscillation_start(cfg) -> float:
+    """When the drop oscillation is counted from: after the drops have met and merged (gap closed
+    at their approach speed, plus the same again) for colliding drops, 0 for a single drop."""
+    if len(cfg.body) < 2:
+        return 0.0
+    b0, b1 = cfg.body[0], cfg.body[1]
+    c0, c1 = np.asarray(b0.center), np.asarray(b1.center)
+    gap = float(np.linalg.norm(c1 - c0)) - b0.radius - b1.radius
+    vrel = float(np.linalg.norm(np.asarray(b0.velocity) - np.asarray(b1.velocity)))
+    return 2.0 * gap / vrel + 0.1 if vrel > 0 else 0.0
 
 
 def outer_points(x: np.ndarray, centre: np.ndarray, dx: float, bin_width: float = 3.0,
@@ -416,262 +352,103 @@ def sessile(cfg, s: ParticleState, t: float, diag: dict | None = None, initial: 
     return out
 
 
-# -- heat transfer (SPEC §4 rows 9-11) ------------------------------------------------------
+def check_static_drop(quick, out):
+    c = Check("static drop", "Laplace pressure 2 gamma / R", "within 5 %")
+    T = 0.2 if quick else 0.5
+    res = _run_case("static-droplet", {"case.end_time": T, "case.output_interval": 0.002, "output.frames": False},
+                    out / "static-droplet")
+    d = res.diagnostics
+    t = np.asarray(d["time"], float)
+    p = np.asarray(d["pressure_inside"], float)
+    late = t >= 0.3 * T
+    p_mean = float(p[late].mean())
+    ref = res.summary["laplace_pressure"]
+    err = p_mean / ref - 1
+    c.measured = (f"interior P averaged over t >= {0.3 * T:.3g} s: {p_mean:.4f} Pa against {ref:.4f} Pa "
+                  f"({100 * err:+.1f} %; samples {p[late].min():.3f} .. {p[late].max():.3f} Pa); largest spurious "
+                  f"speed {res.summary['velocity_max_over_run']:.2e} m/s")
+    c.error = abs(err)
+    c.passed = abs(err) < 0.05
+    c.plot = _plot_series(out / "static_drop_pressure.png", t, p, ref, "t [s]", "interior P [Pa]")
+    return c
 
 
-def _slab_setup(cfg):
-    """Wall face position (x of the fixed-temperature wall's inside), T_s, T_i of a 1D slab case."""
-    w = cfg.wall[0]
-    b = cfg.body[0]
-    t_i = cfg.fluid.temperature_C if b.temperature_C is None else b.temperature_C
-    return float(w.lo[0]), float(w.temperature_C), float(t_i)
+def _damping_text(s: dict) -> str:
+    tau, lamb = s.get("damping_time", math.nan), s.get("lamb_damping_time", math.nan)
+    if not math.isfinite(tau):
+        return f"amplitude damping not resolved in {s['time']:.3g} s (Lamb's time {lamb:.3g} s)"
+    return f"amplitude damping time {tau:.3g} s (Lamb {lamb:.3g} s)"
 
 
-def slab_temperature(x, t: float, t_s: float, t_i: float, alpha: float) -> np.ndarray:
-    """Semi-infinite slab with its face suddenly held at T_s (Carslaw & Jaeger 1959, §2.4):
-    T = T_s + (T_i - T_s) erf(x / (2 sqrt(alpha t)))."""
-    x = np.asarray(x, float)
-    if t <= 0:
-        return np.full_like(x, t_i)
-    return t_s + (t_i - t_s) * np.vectorize(math.erf)(x / (2.0 * math.sqrt(alpha * t)))
+def check_oscillating_drop(quick, out):
+    c = Check("oscillating drop (l = 2)", "Rayleigh omega^2 = 8 gamma / (rho R^3)", "period within 5 %")
+    res = _run_case("oscillating-droplet", {} if quick else {"case.end_time": 1.5}, out / "oscillating-droplet")
+    s = res.summary
+    period, ref = s.get("oscillation_period", math.nan), s["rayleigh_period"]
+    err = period / ref - 1 if period == period else math.nan
+    c.measured = (f"period {period:.4f} s from {s.get('oscillation_crossings', 0)} upward crossings of a_x - a_yz, "
+                  f"Rayleigh {ref:.4f} s for R = {1e3 * s['final_radius']:.4f} mm ({100 * err:+.1f} %); " + _damping_text(s))
+    c.error = abs(err) if err == err else None
+    c.passed = err == err and abs(err) < 0.05
+    d = res.diagnostics
+    t = np.asarray(d["time"], float)
+    c.plot = _plot_series(out / "oscillating_drop_axes.png", t,
+                          np.asarray(d["axis_x"], float) - np.asarray(d["axis_yz"], float), 0.0, "t [s]",
+                          "a_x - a_yz [m]")
+    return c
 
 
-def conduction_slab(cfg, s: ParticleState, t: float) -> dict:
-    """Temperatures of the liquid against the erf solution; error relative to |T_i - T_s|."""
-    x0, t_s, t_i = _slab_setup(cfg)
-    alpha = cfg.fluid.conductivity / (cfg.fluid.density * cfg.fluid.specific_heat)
-    liq = s.phase == LIQUID
-    xr = s.x[liq, 0] - x0
-    ref = slab_temperature(xr, t, t_s, t_i, alpha)
-    err = (s.T[liq] - ref) / abs(t_i - t_s)
-    return {"temperature_max_error": float(np.max(np.abs(err))), "temperature_rms_error": float(np.sqrt(np.mean(err ** 2))),
-            "diffusion_length": 2.0 * math.sqrt(alpha * t), "thermal_diffusivity": alpha}
+def check_sessile(quick, out):
+    c = Check("sessile drop", "static contact angle theta_e = 60 and 90 deg (spherical-cap fit)", "within 10 deg")
+    T = 0.8 if quick else 1.5
+    parts, errs, series = [], [], []
+    for theta in (60.0, 90.0):
+        res = _run_case("sessile-droplet", {"surface_tension.contact_angle_deg": theta, "case.end_time": T,
+                                            "output.frames": False}, out / f"sessile-{theta:.0f}")
+        s = res.summary
+        errs.append(s["contact_angle_late_error"])
+        parts.append(f"theta_e {theta:.0f}: {s['contact_angle_late_mean']:.1f} deg over the last quarter "
+                     f"({s['contact_angle_late_error']:+.1f}), {s['contact_angle']:.1f} at t = {s['time']:.3g} s, "
+                     f"base radius {1e3 * s['base_radius']:.3f} mm")
+        series.append((theta, np.asarray(res.diagnostics["time"], float),
+                       np.asarray(res.diagnostics["contact_angle"], float)))
+    c.measured = "; ".join(parts) + " (started as a hemisphere, 90 deg)"
+    c.error = max(abs(e) for e in errs)
+    c.passed = all(abs(e) < 10.0 for e in errs)
+
+    def draw(ax):
+        for theta, t, th in series:
+            ax.plot(t, th, ".-", ms=3, label=f"shizuku, theta_e = {theta:.0f}")
+            ax.axhline(theta, color="k", lw=0.8)
+    c.plot = _plot(out / "sessile_contact_angle.png", "t [s]", "contact angle [deg]", draw)
+    return c
 
 
-def neumann_lambda(st_solid: float, k_ratio: float, nu: float) -> float:
-    """Root lambda of the two-phase Neumann problem of solidification (Carslaw & Jaeger 1959,
-    §11.2; Alexiades & Solomon 1993, §2.2), front s(t) = 2 lambda sqrt(alpha_s t):
-
-        exp(-l^2)/erf(l) - k_ratio nu exp(-nu^2 l^2)/erfc(nu l) = l sqrt(pi) / St_s ,
-
-    St_s = C_s (T_m - T_w) / L, k_ratio = (K_l/K_s)(T_i - T_m)/(T_m - T_w), nu = sqrt(alpha_s/alpha_l).
-    The left side falls monotonically from +inf, so bisection finds the root."""
-    def f(l):
-        return (math.exp(-l * l) / math.erf(l) - k_ratio * nu * math.exp(-nu * nu * l * l) / math.erfc(nu * l)
-                - l * math.sqrt(math.pi) / st_solid)
-    lo, hi = 1e-9, 5.0
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if f(mid) > 0:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
+# --quick runs the collision at dx = 0.13 mm (1904 particles per drop, whose lattice volume is the
+# sphere's within 0.14 %) to 10 s, by when the drop has relaxed.  It is the coarsest spacing at
+# which the drop keeps its volume: coarser drops settle into concentric shells and swell
+# (docs/method.md, known limitations).  The full case is SPEC §2's 0.1 mm.
+COLLISION_QUICK = {"numerics.dx": 1.3e-4, "case.output_interval": 0.05, "output.frames": False, "case.end_time": 10.0}
 
 
-def stefan_reference(cfg) -> dict:
-    """lambda and the front law s(t) = 2 lambda sqrt(alpha_s t) for the stefan case's numbers.
-    Particles keep their volume on freezing, so both phases have the liquid's density here."""
-    x0, t_w, t_i = _slab_setup(cfg)
-    pc = cfg.phase_change
-    rho = cfg.fluid.density
-    a_s = pc.solid_conductivity / (rho * pc.solid_specific_heat)
-    a_l = cfg.fluid.conductivity / (rho * cfg.fluid.specific_heat)
-    st_s = pc.solid_specific_heat * (pc.melting_point_C - t_w) / pc.latent_heat
-    k_ratio = cfg.fluid.conductivity / pc.solid_conductivity * (t_i - pc.melting_point_C) / (pc.melting_point_C - t_w)
-    lam = neumann_lambda(st_s, k_ratio, math.sqrt(a_s / a_l))
-    return {"lambda": lam, "alpha_solid": a_s, "alpha_liquid": a_l, "stefan_number_solid": st_s}
+def check_collision(quick, out):
+    c = Check("droplet-collision", "volume, final radius 1.26 mm, final aspect ratio", "within 1 %, 3 %, 5 %")
+    from ..errors import SimulationError
 
-
-def cross_section(cfg) -> float:
-    """Area across x of a slab case: the domain's periodic y and z extents [m^2]."""
-    d = cfg.domain
-    return float((d.hi[1] - d.lo[1]) * (d.hi[2] - d.lo[2]))
-
-
-def stefan_monitor(cfg, s: ParticleState) -> dict:
-    """Front position: frozen volume (enthalpy fractions) over the cross-section [m]."""
-    mat = s.phase != WALL
-    frac = solid_fraction_by_enthalpy(s.enthalpy[mat], cfg.phase_change.latent_heat)
-    vol = cfg.numerics.dx ** 3
-    return {"front_position": float(frac.sum() * vol / cross_section(cfg))}
-
-
-def stefan(cfg, s: ParticleState, t: float, diag: dict | None = None, initial: dict | None = None) -> dict:
-    """Front position against the Neumann solution at every output time from the first that
-    has the front two particles deep; the two named times are the middle and the last row."""
-    ref = stefan_reference(cfg)
-    out = {"neumann_lambda": ref["lambda"]}
-    if not diag or not diag.get("time"):
-        return out
-    tt = np.asarray(diag["time"], float)
-    front = np.asarray(diag["front_position"], float)
-    law = 2.0 * ref["lambda"] * np.sqrt(ref["alpha_solid"] * tt)
-    ok = law >= 2.0 * cfg.numerics.dx
-    if not ok.any():
-        return out
-    err = np.abs(front[ok] / law[ok] - 1.0)
-    idx = np.flatnonzero(ok)
-    mid, last = idx[len(idx) // 2], idx[-1]
-    out.update({"front_error_max": float(err.max()), "front_checked_times": int(ok.sum()),
-                "front_time_1": float(tt[mid]), "front_position_1": float(front[mid]), "front_reference_1": float(law[mid]),
-                "front_error_1": float(front[mid] / law[mid] - 1.0),
-                "front_time_2": float(tt[last]), "front_position_2": float(front[last]), "front_reference_2": float(law[last]),
-                "front_error_2": float(front[last] / law[last] - 1.0)})
-    return out
-
-
-def enthalpy_budget(cfg, s: ParticleState, t: float, diag: dict | None = None, initial: dict | None = None) -> dict:
-    """Total enthalpy drift of an insulated box over the run, and how far it froze and re-melted."""
-    out: dict = {}
-    if not diag or not diag.get("time"):
-        return out
-    e = np.asarray(diag["total_enthalpy"], float)
-    n_s = np.asarray(diag["n_solid"], float)
-    e0 = e[0]
-    out.update({"enthalpy_drift_max": float(np.max(np.abs(e - e0)) / abs(e0)),
-                "enthalpy_drift_final": float((e[-1] - e0) / abs(e0)),
-                "n_solid_initial": int(n_s[0]), "n_solid_max": int(n_s.max()), "n_solid_final": int(n_s[-1]),
-                "time_of_most_solid": float(np.asarray(diag["time"], float)[int(np.argmax(n_s))])})
-    return out
-
-
-# -- film flow on a slope (paper Fig. 2) -------------------------------------------------------
-
-
-def _slope(cfg):
-    """(origin, downhill unit vector) of the case's first inclined-plane wall."""
-    for w in cfg.wall:
-        if w.shape == "plane":
-            a = math.radians(w.angle_deg)
-            return np.asarray(w.origin, float), np.array([math.cos(a), 0.0, -math.sin(a)])
-    raise ValueError("the film analysis needs a [[wall]] with shape = 'plane'")
-
-
-def _clusters_1d(y: np.ndarray, gap: float, min_count: int) -> int:
-    """Number of groups of sorted values separated by more than ``gap`` with >= min_count members."""
-    if y.size == 0:
-        return 0
-    y = np.sort(y)
-    cuts = np.flatnonzero(np.diff(y) > gap)
-    sizes = np.diff(np.concatenate([[0], cuts + 1, [y.size]]))
-    return int(np.sum(sizes >= min_count))
-
-
-def film_monitor(cfg, s: ParticleState) -> dict:
-    """Front of the liquid-and-solid film on the slope: position along the slope from its top edge
-    (the most downhill particle in a 2 dx cell holding at least 2 particles, so a lone splashed
-    particle does not count; resolution about dx), width across the slope of what lies within 5 mm of the front, and
-    the number of separate streams (gaps > 2 dx across y) in that band."""
-    dx = cfg.numerics.dx
-    origin, down = _slope(cfg)
-    mat = s.phase != WALL
-    x = s.x[mat]
-    along = (x - origin) @ down
-    key = np.floor(x / (2 * dx)).astype(np.int64)
-    _, inv, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    dense = counts[inv.ravel()] >= 2
-    if not dense.any():
-        return {"front_position": 0.0, "front_width": 0.0, "front_streams": 0}
-    front = float(along[dense].max())
-    band = dense & (along > front - 5.0e-3)
-    y = x[band, 1]
-    return {"front_position": front, "front_width": float(y.max() - y.min() + dx),
-            "front_streams": _clusters_1d(y, 2 * dx, 3)}
-
-
-def film(cfg, s: ParticleState, t: float, diag: dict | None = None, initial: dict | None = None) -> dict:
-    """Paper Fig. 2 metrics: front position and width, solid fraction, time to stop, rivulets."""
-    m = film_monitor(cfg, s)
-    n_mat = int((s.phase != WALL).sum())
-    out = {"front_position": m["front_position"], "front_width": m["front_width"], "rivulet_count": m["front_streams"],
-           "solid_fraction": float((s.phase == SOLID).sum() / n_mat) if n_mat else 0.0}
-    if diag and diag.get("time"):
-        tt = np.asarray(diag["time"], float)
-        fp = np.asarray(diag["front_position"], float)
-        # stopped: from the first row after which the front never again advances by more than dx
-        moving = np.flatnonzero(fp[-1] - fp > cfg.numerics.dx)
-        i_stop = int(moving[-1]) + 1 if moving.size else 0
-        out["stopped"] = bool(i_stop < len(tt) - 1)
-        out["time_to_stop"] = float(tt[i_stop]) if out["stopped"] else math.nan
-        w = np.asarray(diag["front_width"], float)
-        out["front_width_max"] = float(np.nanmax(w))
-        out["front_width_min_after_max"] = float(np.nanmin(w[int(np.nanargmax(w)):]))
-    return out
-
-
-@dataclass(frozen=True)
-class CaseAnalysis:
-    """Everything a case's ``case.analysis`` name brings, in one place: its summary.json metrics,
-    diagnostics columns, values taken at t = 0, the plots of ``shizuku plot`` and the camera of
-    ``shizuku render``.  The validation rows that run a case are in validation.py (CHECKS)."""
-
-    final: Callable                    # (cfg, state, t, diagnostics, initial) -> summary.json metrics
-    monitor: Callable | None = None    # (cfg, state) -> diagnostics columns of one output row
-    initial: Callable | None = None    # (cfg, state) -> values at t = 0 (kept in the checkpoint)
-    plots: tuple = ()                  # (file stem, diagnostics columns, axis label) per plot
-    view: str = "iso"                  # render's default camera (viz.VIEWS)
-
-
-def _now(fn):
-    """An analysis of the final state alone, as (cfg, s, t, diag, initial) -> dict."""
-    return lambda cfg, s, t, diag=None, initial=None: fn(cfg, s, t)
-
-
-def droplet_initial(cfg, s: ParticleState) -> dict:
-    """The drop's volume at t = 0 (moment ellipsoids and M / rho0) and when its oscillation is counted from."""
-    return {"initial_volume": initial_drop_volume(cfg, s), "oscillation_from": oscillation_start(cfg),
-            "liquid_volume": float(s.m[s.phase == LIQUID].sum()) / cfg.fluid.density}
-
-
-# registry: case.analysis -> CaseAnalysis
-ANALYSES = Registry("case analysis", {
-    "none": CaseAnalysis(_now(lambda cfg, s, t: {})),
-    "hydrostatic": CaseAnalysis(_now(lambda cfg, s, t: hydrostatic(cfg, s))),
-    "poiseuille": CaseAnalysis(_now(poiseuille), view="xz"),
-    "dam-break": CaseAnalysis(_now(lambda cfg, s, t: dam_break(cfg, s))),
-    "conduction-slab": CaseAnalysis(_now(conduction_slab)),
-    "droplet": CaseAnalysis(droplet, drop_monitor, droplet_initial, view="xz", plots=(
-        ("drop_axes", ["axis_a", "axis_b", "axis_c", "axis_x", "axis_yz"], "semi-axis [m]"),
-        ("aspect_ratio", ["aspect_ratio"], "longest / shortest axis [-]"),
-        ("spread", ["spread_diameter"], "spread diameter [m]"),
-        ("pressure_inside", ["pressure_inside"], "mean P inside the drop [Pa]"))),
-    "stefan": CaseAnalysis(stefan, stefan_monitor, plots=(("front", ["front_position"], "frozen depth [m]"),)),
-    "enthalpy": CaseAnalysis(enthalpy_budget),
-    "film": CaseAnalysis(film, film_monitor, plots=(
-        ("front", ["front_position"], "front position along the slope [m]"),
-        ("front_width", ["front_width"], "front width across the slope [m]"),
-        ("front_streams", ["front_streams"], "separate streams at the front [-]"))),
-    "sessile": CaseAnalysis(sessile, sessile_monitor, view="xz", plots=(
-        ("contact_angle", ["contact_angle"], "contact angle, spherical-cap fit [deg]"),
-        ("cap", ["cap_radius", "base_radius", "cap_height"], "cap radius, base radius, height [m]"))),
-})
-
-
-def analyse(cfg, s: ParticleState, t: float, diag: dict | None = None, initial: dict | None = None) -> dict:
-    """The case's summary.json metrics (its registered CaseAnalysis.final)."""
-    return ANALYSES[cfg.case.analysis].final(cfg, s, t, diag, initial)
-
-
-def monitor(cfg, s: ParticleState) -> dict:
-    """Case-specific diagnostics columns for one output row ({} for most cases)."""
-    fn = ANALYSES[cfg.case.analysis].monitor
-    return fn(cfg, s) if fn else {}
-
-
-def initial_values(cfg, s: ParticleState) -> dict:
-    """Reference values taken at t = 0 for the final analysis (stored in the checkpoint)."""
-    fn = ANALYSES[cfg.case.analysis].initial
-    return fn(cfg, s) if fn else {}
-
-
-def oscillation_start(cfg) -> float:
-    """When the drop oscillation is counted from: after the drops have met and merged (gap closed
-    at their approach speed, plus the same again) for colliding drops, 0 for a single drop."""
-    if len(cfg.body) < 2:
-        return 0.0
-    b0, b1 = cfg.body[0], cfg.body[1]
-    c0, c1 = np.asarray(b0.center), np.asarray(b1.center)
-    gap = float(np.linalg.norm(c1 - c0)) - b0.radius - b1.radius
-    vrel = float(np.linalg.norm(np.asarray(b0.velocity) - np.asarray(b1.velocity)))
-    return 2.0 * gap / vrel + 0.1 if vrel > 0 else 0.0
+    try:
+        res = _run_case("droplet-collision", COLLISION_QUICK if quick else {}, out / "droplet-collision")
+    except SimulationError as exc:
+        c.measured = f"the run failed: {exc}"
+        return c
+    s = res.summary
+    c.measured = (f"dx = {1e3 * res.config.numerics.dx:g} mm ({s['n_particles']} particles), t = {s['time']:.3g} s: "
+                  f"volume change {100 * s['volume_change']:+.2f} % (moment ellipsoid: "
+                  f"{100 * s['volume_change_moments']:+.2f} %), final radius {1e3 * s['final_radius']:.4f} mm "
+                  f"({100 * (s['final_radius'] / 1.26e-3 - 1):+.2f} %), aspect ratio {s['final_aspect_ratio']:.3f}")
+    c.error = abs(s["final_radius"] / 1.26e-3 - 1)
+    c.passed = abs(s["volume_change"]) < 0.01 and c.error < 0.03 and s["final_aspect_ratio"] < 1.05
+    d = res.diagnostics
+    t = np.asarray(d["time"], float)
+    c.plot = _plot_series(out / "collision_aspect_ratio.png", t, np.asarray(d["aspect_ratio"], float), 1.05,
+                          "t [s]", "aspect ratio (reference: the 1.05 target)")
+    return c
