@@ -34,13 +34,7 @@ def lattice(n, dx=1.0):
 
 def step_sets(sim):
     """The step's index sets (records.Sets) of a Simulation's state and lists, formed in its
-    workspace as step.index_sets forms them."""
-    from shizuku.physics.walls import liquid_beside_walls, liquid_weight, near_walls
-    from shizuku.state import LIQUID
+    workspace as the step forms them (step.form_sets)."""
+    from shizuku.step import form_sets
 
-    s, nl, ws = sim.state, sim.nl, sim.ws
-    ws.liquid = np.flatnonzero(s.phase == LIQUID)
-    ws.near_walls = near_walls(s.phase, nl.start, nl.nbr)
-    liquid_weight(s.phase, ws.liquid_w)
-    liquid_beside_walls(s.phase, nl.start, nl.nbr, ws.near_walls, ws.beside_walls)
-    return ws.sets()
+    return form_sets(sim.state, sim.nl, sim.ws)

@@ -222,14 +222,21 @@ class Step:
         return self.par.solver.warm_start and self.detection and self.restart is None
 
 
-def index_sets(st: Step) -> None:
-    """Reads phase and the lists; writes ws.liquid, near_walls, liquid_w, beside_walls."""
-    s, ws, nl = st.s, st.ws, st.lists.nl
+def form_sets(s: ParticleState, nl, ws: Workspace) -> Sets:
+    """The index sets of the state ``s`` over the lists ``nl`` (neighbors.NeighborList), into
+    ``ws``: the liquid, the walls with liquid in their lists, the liquid weight and the liquid
+    beside walls (walls.py)."""
     ws.liquid = np.flatnonzero(s.phase == LIQUID)
     ws.near_walls = walls.near_walls(s.phase, nl.start, nl.nbr)
     walls.liquid_weight(s.phase, ws.liquid_w)
     walls.liquid_beside_walls(s.phase, nl.start, nl.nbr, ws.near_walls, ws.beside_walls, nl.wall_rows)
-    st.near = st.lists.at_start(s.x, cut=st.tension is not None or st.par.solver.warm_start)
+    return ws.sets()
+
+
+def index_sets(st: Step) -> None:
+    """Reads phase and the lists; writes ws.liquid, near_walls, liquid_w, beside_walls."""
+    form_sets(st.s, st.lists.nl, st.ws)
+    st.near = st.lists.at_start(st.s.x, cut=st.tension is not None or st.par.solver.warm_start)
 
 
 def free_surface(st: Step) -> None:
