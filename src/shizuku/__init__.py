@@ -7,10 +7,12 @@ and solidification (after Shigeta, Agawa, Hongo, Izawa & Fukunishi, Tohoku Unive
     res.summary["pressure_rms_error"], res.diagnostics["density_error_max"]
 """
 
-from .config import Config, builtin_cases, load_case
+from .config import Config, builtin_cases, config_to_toml, load_case
 from .errors import CaseError, ShizukuError, SimulationError
-from .run import Result, resume, run
+from .run import Interrupted, Result, resume, run
+from .state import FIELDS, ParticleState
 
 __version__ = "0.1.0"
-__all__ = ["Config", "load_case", "builtin_cases", "run", "resume", "Result",
-           "ShizukuError", "CaseError", "SimulationError", "__version__"]
+__all__ = ["load_case", "Config", "config_to_toml", "builtin_cases", "run", "resume", "Result",
+           "ParticleState", "FIELDS", "ShizukuError", "CaseError", "SimulationError", "Interrupted",
+           "__version__"]

@@ -302,18 +302,26 @@ def run_cmd(case, out, end_time, overrides, resume_dir, force, quiet, threads):
 @click.option("--color", default="Tag", show_default=True, help="point array to colour by (Tag, Pressure, Velocity, ...)")
 @click.option("--time", "times", type=float, multiple=True, help="simulated time of a snapshot (repeatable; default: four)")
 @click.option("--every", is_flag=True, help="a PNG of every frame")
-@click.option("--no-movie", is_flag=True, help="skip the animated GIF of all frames")
+@click.option("--no-movie", is_flag=True, help="skip the movie of all frames")
+@click.option("--movie", "movie", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="movie file of all frames, .mp4 (H.264) or .gif (default RUN_DIR/render/COLOR.gif)")
+@click.option("--fps", type=float, default=12.0, show_default=True, help="movie frames per second")
 @click.option("--view", type=click.Choice(["xz", "yz", "xy", "iso"]), default=None, help="camera (default per case)")
 @click.option("--walls", type=click.Choice(["faint", "hidden"]), default="faint", show_default=True)
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="where the images go (default RUN_DIR/render)")
-def render_cmd(run_dir, color, times, every, no_movie, view, walls, out_dir):
-    """PNG snapshots and a GIF of a result directory (needs the viz extra)."""
+def render_cmd(run_dir, color, times, every, no_movie, movie, fps, view, walls, out_dir):
+    """PNG snapshots and a movie of a result directory (needs the viz extra)."""
     from . import viz
 
+    if movie is not None and no_movie:
+        raise click.UsageError("--movie PATH and --no-movie exclude each other")
+    if not fps > 0:
+        raise click.UsageError(f"--fps must be positive (got {fps:g})")
     try:
-        res = viz.render(run_dir, color=color, times=list(times) or None, every=every, movie=not no_movie,
-                         out_dir=out_dir, view=view, walls=walls)
+        res = viz.render(run_dir, color=color, times=list(times) or None, every=every,
+                         movie=movie if movie is not None else not no_movie, out_dir=out_dir, view=view,
+                         walls=walls, fps=fps)
     except ShizukuError as exc:
         _fail(exc)
     for f in res["png"]:

@@ -300,6 +300,18 @@ class OutputSection(_Section):
 
 
 class Config(_Section):
+    """A whole case, validated: one attribute per TOML section (``cfg.case``, ``cfg.numerics``,
+    ``cfg.fluid``, ...), each a pydantic model (an unknown key is an error) whose fields carry their default,
+    unit and meaning (``docs/case-reference.md`` is generated from them), and the lists
+    ``cfg.body`` and ``cfg.wall`` of the ``[[body]]`` and ``[[wall]]`` tables.  All values are SI
+    (temperatures in degC).
+
+    Build one with :func:`load_case`; change one with pydantic's ``model_copy(update=...)`` (the
+    changed section validated again) or, simpler, with ``load_case(case, overrides)``.
+    ``cfg.h`` is the smoothing length [m] (``numerics.h_over_dx * numerics.dx``).
+    :func:`config_to_toml` writes it back as TOML (what ``config.toml`` of a run holds).
+    """
+
     case: CaseSection = CaseSection()
     # the discretisation and its solver
     numerics: NumericsSection = NumericsSection()
@@ -388,10 +400,12 @@ class Config(_Section):
     # derived quantities -------------------------------------------------------------
     @property
     def h(self) -> float:
+        """The smoothing length h [m]: ``numerics.h_over_dx * numerics.dx`` (kernel support 2h)."""
         return self.numerics.h_over_dx * self.numerics.dx
 
     @property
     def wall_layers(self) -> int:
+        """Layers of wall particles [-]: ``numerics.wall_layers``, or enough to fill 2h where 0."""
         n = self.numerics.wall_layers
         return n if n > 0 else int(math.ceil(2.0 * self.numerics.h_over_dx - 1e-9))
 
@@ -401,7 +415,10 @@ class Config(_Section):
 
 
 def builtin_cases() -> dict[str, Path]:
-    """Built-in case name -> path of its TOML file."""
+    """The built-in cases: name -> path of its TOML file (inside the installed package).
+
+    ``shizuku cases`` lists them with their descriptions; ``load_case(name)`` reads one and
+    ``shizuku new NAME --from CASE`` copies one, commented, to start a case of your own."""
     root = resources.files("shizuku") / "cases"
     return {Path(p.name).stem: Path(str(p)) for p in root.iterdir() if p.name.endswith(".toml")}
 
@@ -534,7 +551,20 @@ def config_from_tree(tree: dict, source: str, overridden: tuple[str, ...] = ()) 
 
 
 def load_case(case: str | Path, overrides: list[str] | dict | None = None) -> Config:
-    """Read, override and validate a case: a built-in case name or a TOML file path."""
+    """Read, override and validate a case and return its :class:`Config`.
+
+    Args:
+        case: a built-in case name (:func:`builtin_cases`) or the path of a TOML case file.
+        overrides: changes applied before validation, as a mapping ``{"section.key": value}``
+            (``{"numerics.dx": 2e-4, "body.0.radius": 1e-3}``: array-of-table entries by index)
+            or as ``["section.key=value", ...]`` strings with TOML values, as ``--set`` takes them.
+            Values are in the keys' units (``docs/case-reference.md``).
+
+    Raises:
+        CaseError: a missing or unreadable file, TOML syntax (with its line and column), an
+            unknown section or key (with the nearest known name), a value of the wrong type or out
+            of range, or an inconsistent case; the message names the file and the key.
+    """
     path = resolve_case_path(case)
     try:
         tree = tomllib.loads(path.read_text())
@@ -556,6 +586,8 @@ def override_keys(overrides: list[str] | dict | None) -> tuple[str, ...]:
 
 
 def config_to_toml(cfg: Config) -> str:
+    """The case as TOML text (every key, resolved; unset optional keys left out): what a run
+    writes as ``config.toml`` and what :func:`load_case` reads back to the same :class:`Config`."""
     import tomli_w
 
     data = cfg.model_dump(mode="json", exclude_none=True)

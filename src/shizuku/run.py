@@ -54,7 +54,24 @@ _THERMAL_CHANGES = ("T", "enthalpy", "phase", "k", "cp")
 
 @dataclass
 class Result:
-    """What :func:`run` returns: the final state, the diagnostics columns, the summary."""
+    """What :func:`run` and :func:`resume` return.
+
+    Attributes:
+        state: the final :class:`~shizuku.state.ParticleState`: N particles (liquid, solid and
+            wall, in the run's cell order), arrays ``x`` (N, 3) [m], ``v`` (N, 3) [m/s], ``p`` (N,)
+            [Pa], ``rho`` (N,) [kg/m^3], ``T`` (N,) [degC], ``phase`` (N,) int8 (0 liquid, 1 solid,
+            2 wall), ``id`` (N,) int64 (permanent), ... (:data:`~shizuku.state.FIELDS` lists all
+            with units).
+        diagnostics: the diagnostics table, column name -> list of one value per output time
+            (``time`` [s], ``kinetic_energy`` [J], ``density_error_max`` [-], ...; the columns of
+            SPEC §3 and ``diagnostics.csv``, in SI units).
+        summary: the figures of ``summary.json``: ``status`` (``completed``, ``failed`` or
+            ``interrupted``), ``reason``, ``time`` [s], ``steps``, ``wall_time_s`` [s] and the
+            case's own figures (e.g. ``pressure_rms_error`` [-] of ``hydrostatic``); a figure that
+            is not defined is ``None``.
+        out: the output directory, or None where nothing was written.
+        config: the fully resolved :class:`~shizuku.config.Config` that ran.
+    """
 
     state: ParticleState
     diagnostics: dict
@@ -64,7 +81,10 @@ class Result:
 
 
 class Interrupted(Exception):
-    """SIGINT/SIGTERM during a run: a checkpoint was written; resume with ``--resume``."""
+    """SIGINT or SIGTERM stopped a run after its current step: a checkpoint of that step was
+    written, and ``summary.json`` says ``"status": "interrupted"``; :func:`resume` (or
+    ``shizuku run --resume DIR``) continues it, bitwise as if it had not stopped.  The CLI exits
+    with status 130."""
 
     exit_code = 130
 
@@ -643,10 +663,29 @@ def set_threads(threads: int | None) -> None:
 
 def run(case, out=None, *, end_time: float | None = None, overrides=None, force: bool = False,
         progress=None, log=None, threads: int | None = None) -> Result:
-    """Run a case (name, TOML path or :class:`Config`) and return the final state and diagnostics.
+    """Run a case from t = 0 to its end time and return a :class:`Result`.
 
-    ``out`` = directory for the SPEC §3 files (None: nothing written, diagnostics kept in memory);
-    ``threads``: how many threads the kernels use (:func:`set_threads`)."""
+    Args:
+        case: a built-in case name (``shizuku.builtin_cases()``), the path of a TOML case file, or
+            a :class:`~shizuku.config.Config` from :func:`~shizuku.config.load_case`.
+        out: directory for the result files (``config.toml``, ``particles.pvd`` and ``frames/``,
+            ``diagnostics.csv``, ``summary.json``, ``checkpoint.h5``); None writes nothing and
+            keeps the diagnostics in memory.
+        end_time: simulated end time [s], replacing ``case.end_time``.
+        overrides: changes to the case before it is validated, ``{"section.key": value}`` or
+            ``["section.key=value", ...]`` (values in the keys' units; a name or path ``case``
+            only).
+        force: overwrite the result files of a non-empty ``out``.
+        progress: called as ``progress(sim)`` after every step with the
+            :class:`Simulation` (``sim.t`` [s], ``sim.step``, ``sim.dt_last`` [s]).
+        log: called with each message line (str) of the run; None is silent.
+        threads: threads for the kernels (None: all cores or ``NUMBA_NUM_THREADS``).
+
+    Raises:
+        CaseError: bad input (an unknown key, a value out of range, a non-empty ``out``).
+        SimulationError: the physics broke down; the last good state is on disk in ``out``.
+        Interrupted: SIGINT or SIGTERM; a checkpoint was written and :func:`resume` continues.
+    """
     set_threads(threads)
     cfg = case if isinstance(case, Config) else load_case(case, overrides)
     if end_time is not None:
@@ -665,9 +704,19 @@ def run(case, out=None, *, end_time: float | None = None, overrides=None, force:
 
 def resume(out, *, end_time: float | None = None, progress=None, log=None, threads: int | None = None,
            output_interval: float | None = None) -> Result:
-    """Continue the run in ``out`` from its checkpoint (to its end time, or ``end_time`` [s]), on
-    ``threads`` threads (:func:`set_threads`), writing every ``output_interval`` [s] from the next
-    output on if given (the run's config.toml is updated with both)."""
+    """Continue the run in ``out`` from its checkpoint and return a :class:`Result`.
+
+    Args:
+        out: a directory written by :func:`run` (it needs ``config.toml`` and ``checkpoint.h5``).
+        end_time: a new simulated end time [s] (default: the run's ``case.end_time``); a later
+            one extends a finished run.
+        progress, log, threads: as for :func:`run`.
+        output_interval: a new ``case.output_interval`` [s], used from the next output on.
+
+    The run's ``config.toml`` is updated with the new end time and output interval; the
+    result files are appended to, and the continued run equals an uninterrupted one bitwise.
+    A warning is logged where the run is already at its end time.
+    """
     set_threads(threads)
     outp = Path(out)
     if not (outp / CHECKPOINT).exists() or not (outp / "config.toml").exists():

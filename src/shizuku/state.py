@@ -109,6 +109,9 @@ class ParticleState:
     tag: np.ndarray
     release: np.ndarray
 
+    __doc__ += "\n\n    The arrays (shape, unit and meaning):\n\n" + "\n".join(
+        f"    - ``{name}``: {meaning}" for name, (meaning, _, _) in FIELDS.items()) + "\n"
+
     def __init__(self, arrays: dict[str, np.ndarray]):
         """From a mapping with every name of :data:`FIELDS` (and no other)."""
         if set(arrays) != set(FIELDS):
@@ -121,9 +124,11 @@ class ParticleState:
 
     @property
     def n(self) -> int:
+        """The number of particles N (rows of every array)."""
         return self.x.shape[0]
 
     def arrays(self) -> dict[str, np.ndarray]:
+        """Field name -> its array (the arrays themselves, not copies)."""
         return {name: getattr(self, name) for name in FIELDS}
 
     def head(self, n: int) -> "ParticleState":
@@ -142,15 +147,18 @@ class ParticleState:
             (_gather_rows_2d if a.ndim == 2 else _gather_rows_1d)(a, order)
 
     def keep(self, mask: np.ndarray) -> None:
+        """Keep the rows where the boolean (N,) ``mask`` is true (every array)."""
         for name, a in self.arrays().items():
             setattr(self, name, np.ascontiguousarray(a[mask]))
 
     @property
     def liquid(self) -> np.ndarray:
+        """(N,) bool: the liquid particles."""
         return self.phase == LIQUID
 
     @classmethod
     def concatenate(cls, parts: list["ParticleState"]) -> "ParticleState":
+        """One state of the rows of ``parts``, in order."""
         return cls({name: np.concatenate([getattr(p, name) for p in parts]) for name in FIELDS})
 
     # the value of each field in a new block where none is given

@@ -70,20 +70,37 @@ def _case(run_dir: Path):
 
 
 def render(run_dir: Path, *, color: str = "Tag", times: list[float] | None = None, every: bool = False,
-           movie: bool = True, out_dir: Path | None = None, view: str | None = None, walls: str = "faint",
-           size: tuple[int, int] = (1200, 900), clim: tuple[float, float] | None = None) -> dict:
-    """PNG snapshots (and an animated GIF of every frame if ``movie``) of a result directory.
-    Returns {"png": [...], "movie": path or None}."""
+           movie: bool | str | Path = True, out_dir: Path | None = None, view: str | None = None,
+           walls: str = "faint", size: tuple[int, int] = (1200, 900),
+           clim: tuple[float, float] | None = None, fps: float = 12.0) -> dict:
+    """PNG snapshots of a result directory, and a movie of every frame.
+
+    ``run_dir``: a directory written by ``shizuku run``; ``color``: the point array that colours
+    the particles (``Tag``, ``Pressure`` [Pa], ``Velocity`` [m/s, its magnitude], ``Temperature``
+    [degC], ...); ``times``: simulated times [s] of the snapshots (the nearest frames; default four
+    spread over the run); ``every``: a PNG of every frame; ``movie``: True for an animated GIF in
+    ``out_dir``, False for none, or a path ending in ``.mp4`` (H.264, through the ffmpeg that the
+    ``imageio-ffmpeg`` wheel carries: no system ffmpeg needed) or ``.gif``; ``view``: camera
+    (``xz``, ``yz``, ``xy``, ``iso``; default the case's); ``size``: PNG size in pixels (width,
+    height); ``clim``: colour range in the array's unit (default: the first and last frames'
+    range); ``fps``: movie frames per second.
+
+    Returns ``{"png": [paths], "movie": path or None}``."""
     run_dir = Path(run_dir)
     frames = _frames(run_dir)
     if not frames:
         raise CaseError(f"{str(run_dir)!r} has no frames yet.")
+    if movie not in (True, False, None):
+        movie_kind(Path(movie))   # (before anything is drawn)
     os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
     pv = _need("pyvista")
     pv.OFF_SCREEN = True
     out_dir = Path(out_dir) if out_dir else run_dir / "render"
     out_dir.mkdir(parents=True, exist_ok=True)
     view = view or _case(run_dir).view
+    movie_path = None if movie is False or movie is None else (
+        out_dir / f"{color.lower()}.gif" if movie is True else Path(movie))
+    kind = movie_kind(movie_path) if movie_path is not None else None
     if view not in VIEWS:
         raise CaseError(f"unknown view {view!r}; known: {sorted(VIEWS)}")
     first = pv.read(frames[0][1])
@@ -151,24 +168,74 @@ def render(run_dir: Path, *, color: str = "Tag", times: list[float] | None = Non
         target = out_dir / f"{color.lower()}_{path.stem}.png"
         draw(t, path, target)
         pngs.append(str(target))
-    gif = None
-    if movie and len(frames) > 1:
-        from PIL import Image
-
+    if movie_path is not None and len(frames) > 1:
+        movie_path.parent.mkdir(parents=True, exist_ok=True)
+        # the GIF at half size keeps it small; H.264 wants sides that are multiples of 16
+        msize = (size[0] // 2, size[1] // 2) if kind == "gif" else (size[0] // 16 * 16, size[1] // 16 * 16)
         tmp = []
-        for i, (t, path) in enumerate(frames):
-            target = out_dir / f".movie_{i:05d}.png"
-            draw(t, path, target, size=(size[0] // 2, size[1] // 2))   # half size keeps the GIF small
-            tmp.append(target)
-        images = [Image.open(f).convert("P", palette=Image.ADAPTIVE) for f in tmp]
-        gif = out_dir / f"{color.lower()}.gif"
-        part = gif.with_name("." + gif.name + ".tmp")
-        images[0].save(part, format="GIF", save_all=True, append_images=images[1:], duration=80, loop=0)
-        os.replace(part, gif)
-        for f in tmp:
-            f.unlink()
-        gif = str(gif)
-    return {"png": pngs, "movie": gif}
+        try:
+            for i, (t, path) in enumerate(frames):
+                f = out_dir / f".movie_{i:05d}.png"
+                draw(t, path, f, size=msize)
+                tmp.append(f)
+            write_movie(tmp, movie_path, fps=fps)
+        finally:
+            for f in tmp:
+                f.unlink(missing_ok=True)
+        movie_path = str(movie_path)
+    else:
+        movie_path = None
+    return {"png": pngs, "movie": movie_path}
+
+
+MOVIE_KINDS = {".gif": "gif", ".mp4": "mp4"}
+
+
+def movie_kind(path: Path) -> str:
+    """'gif' or 'mp4' from a movie file's suffix (a clear error for any other)."""
+    kind = MOVIE_KINDS.get(Path(path).suffix.lower())
+    if kind is None:
+        raise CaseError(f"--movie {str(path)!r}: a movie is written as .mp4 or .gif (by the name's suffix).")
+    return kind
+
+
+def write_movie(pngs: list[Path], target: Path, fps: float = 12.0) -> Path:
+    """A movie of PNG images of one size, in order: an animated GIF (Pillow) or an H.264 MP4
+    (``imageio-ffmpeg``, whose wheel carries its own ffmpeg; chosen over a system ffmpeg so that
+    ``pip install 'shizuku[viz]'`` is all it takes).  Written to a temporary name and renamed."""
+    from PIL import Image
+
+    target = Path(target)
+    kind = movie_kind(target)
+    part = target.with_name("." + target.name + ".tmp" + target.suffix)
+    try:
+        if kind == "gif":
+            images = [Image.open(f).convert("P", palette=Image.ADAPTIVE) for f in pngs]
+            images[0].save(part, format="GIF", save_all=True, append_images=images[1:],
+                           duration=round(1000 / fps), loop=0)
+        else:
+            try:
+                import imageio_ffmpeg
+            except ImportError:
+                raise CaseError("an .mp4 movie needs imageio-ffmpeg, an optional extra: install it with "
+                                "pip install 'shizuku[viz]' (or write a .gif)") from None
+            first = Image.open(pngs[0]).convert("RGB")
+            w, h = first.size
+            writer = imageio_ffmpeg.write_frames(str(part), (w, h), fps=fps, codec="libx264", quality=7,
+                                                 macro_block_size=2, output_params=["-movflags", "+faststart"])
+            writer.send(None)
+            try:
+                for f in pngs:
+                    im = Image.open(f).convert("RGB")
+                    if im.size != (w, h):
+                        im = im.resize((w, h))
+                    writer.send(im.tobytes())
+            finally:
+                writer.close()
+        os.replace(part, target)
+    finally:
+        part.unlink(missing_ok=True)
+    return target
 
 
 def _liquid(mesh):
