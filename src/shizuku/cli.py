@@ -39,8 +39,12 @@ def cases_cmd():
 @main.command("check")
 @click.argument("case")
 @click.option("--set", "overrides", multiple=True, metavar="SECTION.KEY=VALUE", help="override a case key")
-def check_cmd(case, overrides):
-    """Validate CASE (built-in name or TOML file) and print the resolved configuration with units."""
+@click.option("--time/--no-time", "timing", default=True,
+              help="time a few steps here for a run-time estimate (default) or skip it")
+@click.option("--threads", type=int, default=None, help="threads for the timed steps (default: all cores)")
+def check_cmd(case, overrides, timing, threads):
+    """Validate CASE (built-in name or TOML file) and print the resolved configuration with units,
+    the particle counts and an estimate of the steps, the run time here and the disk use."""
     try:
         cfg = load_case(case, list(overrides))
         from . import geometry
@@ -53,6 +57,26 @@ def check_cmd(case, overrides):
     n_liq = int((s.phase == 0).sum())
     click.echo(f"# particles: {s.n} ({n_liq} liquid, {s.n - n_liq} wall)")
     click.echo(case_estimate(cfg, s))
+    if timing:
+        from .run import calibrate, kernels_cached
+
+        if not kernels_cached():
+            click.echo("compiling the kernels on first use (about a minute here; numba caches them for later runs)",
+                       err=True)
+        try:
+            click.echo(time_estimate(cfg, calibrate(cfg, threads=threads)))
+        except ShizukuError as exc:
+            click.echo(f"# run time: not estimated: the first steps failed ({exc})")
+
+
+def time_estimate(cfg, cal) -> str:
+    """A comment line: the run time on this machine from ``cal`` (a :class:`~shizuku.run.Calibration`
+    of the case's first steps): their cost per step times the steps of the end time at their mean
+    step, plus those of the relaxation."""
+    steps = (cfg.case.end_time + cfg.relaxation.time) / max(cal.dt_mean, 1e-300)
+    return (f"# run time: ~{_clock(steps * cal.seconds_per_step)} of stepping here on {cal.threads} thread(s) "
+            f"(~{steps:.3g} steps of {1e3 * cal.seconds_per_step:.3g} ms, as the first {cal.steps} steps took: "
+            f"dt {cal.dt_mean:.3g} s, {cal.sweeps_mean:.3g} sweeps each)")
 
 
 def case_estimate(cfg, s) -> str:

@@ -661,6 +661,47 @@ def set_threads(threads: int | None) -> None:
     numba.set_num_threads(int(threads))
 
 
+@dataclass
+class Calibration:
+    """What :func:`calibrate` measured: ``steps`` steps of ``seconds_per_step`` [s] each on
+    ``threads`` threads, their mean time step ``dt_mean`` [s] and correction sweeps per step."""
+
+    steps: int
+    seconds_per_step: float
+    dt_mean: float
+    sweeps_mean: float
+    threads: int
+
+
+def calibrate(cfg: Config, *, steps: int = 10, budget_s: float = 5.0, threads: int | None = None) -> Calibration:
+    """Time the first steps of a case on this machine, in memory (nothing is written): the
+    particles are built, one step is taken untimed (it loads or compiles the kernels), then up to
+    ``steps`` more are timed, or fewer where they take longer than ``budget_s`` [s].  The case's
+    relaxation is left out (it costs the same per step)."""
+    set_threads(threads)
+    import numba
+
+    quiet = cfg.model_copy(update={"relaxation": cfg.relaxation.model_copy(update={"time": 0.0})})
+    sim = Simulation(quiet, None)
+    sim.initialise()
+    end = cfg.case.end_time
+    sim.next_output = min(cfg.case.output_interval, end)
+    sim.do_step(end)   # untimed: kernels loaded (or compiled) here
+    wall = 0.0
+    n = sweeps = 0
+    t0_sim = sim.t
+    while n < steps and wall < budget_s and sim.t < end * (1 - 1e-12):
+        if sim.t >= sim.next_output * (1 - 1e-12):
+            sim.next_output += cfg.case.output_interval
+        t0 = _time.perf_counter()
+        sim.do_step(end)
+        wall += _time.perf_counter() - t0
+        n += 1
+        sweeps += sim.last_info.sweeps
+    n = max(n, 1)
+    return Calibration(n, wall / n, (sim.t - t0_sim) / n, sweeps / n, numba.get_num_threads())
+
+
 def run(case, out=None, *, end_time: float | None = None, overrides=None, force: bool = False,
         progress=None, log=None, threads: int | None = None) -> Result:
     """Run a case from t = 0 to its end time and return a :class:`Result`.

@@ -1,6 +1,6 @@
 """Property-based input robustness: malformed and random case files fed to
-``shizuku check`` and ``shizuku run`` give either a valid result or one clean paragraph with exit
-status 2 — never a traceback, never a hang on an absurd particle count."""
+``shizuku check`` (its validation, ``--no-time``) and ``shizuku run`` give either a valid result
+or one clean paragraph with exit status 2 — never a traceback, never a hang on an absurd particle count."""
 
 from __future__ import annotations
 
@@ -55,7 +55,7 @@ def test_mutated_toml_text(tmp_path, edits):
     for pos, cut, ins in edits:
         pos = min(pos, len(text))
         text = text[:pos] + ins + text[pos + cut:]
-    _check_outcome(_run_cli(tmp_path, text, "check"))
+    _check_outcome(_run_cli(tmp_path, text, "check", "--no-time"))
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -72,7 +72,7 @@ def test_random_values_in_valid_case(tmp_path, changes):
         text = tomli_w.dumps(tree)
     except (TypeError, ValueError):   # NaN keys etc. that TOML cannot hold: not a case file
         return
-    _check_outcome(_run_cli(tmp_path, text, "check"))
+    _check_outcome(_run_cli(tmp_path, text, "check", "--no-time"))
 
 
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

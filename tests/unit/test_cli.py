@@ -233,4 +233,13 @@ def test_check_estimates_steps_and_disk(tmp_path):
     assert shizuku("run", "static-droplet", "--out", str(out), "--end-time", "0.02", "--quiet").returncode == 0
     frames = sum(f.stat().st_size for f in (out / "frames").glob("frame_*.vtu"))
     assert abs(float(m.group(2)) * 1e6 / frames - 1) < 0.02
-    assert float(m.group(1)) <= json.loads((out / "summary.json").read_text())["steps"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert float(m.group(1)) <= summary["steps"]
+    # the run time from the timed first steps: within a factor of three of the run's own stepping
+    m = re.search(r"# run time: ~(\d+):(\d\d):(\d\d) of stepping here on (\d+) thread.*\(~([0-9.e+]+) steps of "
+                  r"([0-9.e+-]+) ms", r.stdout)
+    assert m, r.stdout[-400:]
+    est = float(m.group(5)) * float(m.group(6)) * 1e-3
+    assert 1 / 3 < est / summary["wall_time_s"] < 3, (est, summary["wall_time_s"])
+    r = shizuku("check", "static-droplet", "--no-time")
+    assert r.returncode == 0 and "# run time" not in r.stdout and "# estimate" in r.stdout
