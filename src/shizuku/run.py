@@ -137,19 +137,27 @@ def hydrostatic_pressure(s: ParticleState, g: np.ndarray, rho0: float, dx: float
 
 
 def _strict(value):
-    """``value`` with every float that JSON cannot hold (NaN, inf) as None, recursively."""
+    """``value`` with every float that JSON cannot hold (NaN, inf) as None and numpy scalars as
+    Python numbers, recursively."""
+    if isinstance(value, np.generic):
+        value = value.item()
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, dict):
         return {k: _strict(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
+    if isinstance(value, (list, tuple, np.ndarray)):
         return [_strict(v) for v in value]
     return value
 
 
+def strict_json(value) -> str:
+    """JSON text that strict parsers read: a number that is not defined (NaN, inf) is null."""
+    return json.dumps(_strict(value), indent=2, allow_nan=False) + "\n"
+
+
 def summary_json(summary: dict) -> str:
-    """summary.json's text: strict JSON (a metric that is not defined, NaN or inf, is null)."""
-    return json.dumps(_strict(summary), indent=2, allow_nan=False) + "\n"
+    """summary.json's text (:func:`strict_json`)."""
+    return strict_json(summary)
 
 
 class Simulation:

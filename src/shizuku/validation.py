@@ -8,7 +8,6 @@ capability exists, marked *not implemented* (a failure) where it does not yet, n
 from __future__ import annotations
 
 import html
-import json
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -20,6 +19,7 @@ from .analysis.rows import Check
 from .config import config_from_tree
 from .io.atomic import write_text
 from .io.provenance import metadata_line, provenance
+from .run import strict_json
 
 
 def prepared_surface(body: dict, dx: float, keep=None, move=None, fit_radius: float | None = None):
@@ -192,4 +192,4 @@ def write_report(out: Path, results: list[Check], quick: bool) -> None:
             f"<table><tr><th>check</th><th>reference</th><th>target</th><th>measured</th><th>status</th></tr>{body}"
             f"</table>{pics}")
     write_text(out / "report.html", page)
-    write_text(out / "report.json", json.dumps([asdict(c) for c in results], indent=2, default=float) + "\n")
+    write_text(out / "report.json", strict_json([asdict(c) for c in results]))

@@ -114,3 +114,23 @@ def test_mode_curve_reproduces_a_damped_mode():
     t = np.linspace(0.0, 0.6, 241)
     y = 1.3e-4 * np.exp(-t / 2.1) * np.sin(2 * np.pi * t / 0.26)
     assert np.abs(mode_curve(t, y, s) - y).max() < 1e-12
+
+
+def test_equilibrium_cap_has_the_volume_and_angle():
+    """The cap of volume V and angle theta: its volume by integration of its outline, the slope at
+    the contact line, and the hemisphere at 90 degrees."""
+    from shizuku.analysis.drops import cap_profile, equilibrium_cap
+
+    V = 2.0e-9
+    R, zc = equilibrium_cap(V, 90.0)
+    assert abs(R - (3 * V / (2 * math.pi)) ** (1 / 3)) < 1e-15 and abs(zc) < 1e-18
+    for theta in (30.0, 60.0, 120.0, 150.0):
+        R, zc = equilibrium_cap(V, theta)
+        z = np.linspace(0.0, zc + R, 20001)
+        vol = np.trapezoid(math.pi * (R * R - (z - zc) ** 2), z)
+        assert abs(vol / V - 1) < 1e-6, theta
+        r, zz = cap_profile(R, zc)
+        assert abs(zz[0]) < 1e-12 * R and abs(zz[-1]) < 1e-12 * R and zz.min() >= -1e-12 * R
+        # the angle through the liquid at the contact line: the outline's tangent against the wall
+        slope = math.degrees(math.atan2(zz[-2] - zz[-1], r[-1] - r[-2]))   # from the right-hand contact point
+        assert abs(slope - theta) < 1.0, (theta, slope)

@@ -13,7 +13,10 @@ from shizuku.validation import CHECKS
 def test_validate_quick_lists_every_check(tmp_path):
     r = CliRunner().invoke(main, ["validate", "--quick", "--out", str(tmp_path)])
     assert "Traceback" not in r.output
-    rows = json.loads((tmp_path / "report.json").read_text())
+    def no_nan(token):
+        raise AssertionError(f"report.json holds {token}: not JSON")
+
+    rows = json.loads((tmp_path / "report.json").read_text(), parse_constant=no_nan)
     assert len(rows) == len(CHECKS) == 12
     by = {c["name"]: c for c in rows}
     for name in ("kernel", "neighbour search", "hydrostatic tank at rest", "Poiseuille flow (periodic)",

@@ -14,7 +14,7 @@ from ..neighbors import connected_components
 from ..physics import wetting
 from ..state import LIQUID, ParticleState
 from .normal_modes import drop_mode
-from .rows import Check, _plot, _plot_series, _run_case
+from .rows import Check, _plot_series, _run_case
 
 
 def ellipsoid_axes(x: np.ndarray, dx: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -430,10 +430,26 @@ def mode_curve(t, y, s: dict) -> np.ndarray:
     return amp * np.sign(y[k]) * np.exp(-t / tau) * np.sin(omega * t)
 
 
+def equilibrium_cap(volume: float, theta_deg: float) -> tuple[float, float]:
+    """The spherical cap of a given volume [m^3] meeting a plane at the contact angle theta
+    (through the liquid): its sphere's radius R and centre height z_c above the plane [m], from
+    V = pi R^3 (2 - 3 cos theta + cos^3 theta) / 3 and z_c = -R cos theta."""
+    c = math.cos(math.radians(theta_deg))
+    R = (3.0 * volume / (math.pi * (2.0 - 3.0 * c + c ** 3))) ** (1.0 / 3.0)
+    return R, -R * c
+
+
+def cap_profile(R: float, z_c: float, n: int = 200) -> tuple[np.ndarray, np.ndarray]:
+    """The cap's outline (r, z) in a plane through its axis, both sides, above the plane z = 0 [m]."""
+    phi_max = math.acos(float(np.clip(-z_c / R, -1.0, 1.0)))   # the contact line's polar angle
+    phi = np.linspace(-phi_max, phi_max, n)
+    return R * np.sin(phi), z_c + R * np.cos(phi)
+
+
 def check_sessile(quick, out):
     c = Check("sessile drop", "static contact angle theta_e = 60 and 90 deg (spherical-cap fit)", "within 10 deg")
     T = 0.8 if quick else 1.5
-    parts, errs, series = [], [], []
+    parts, errs, series, profiles = [], [], [], []
     for theta in (60.0, 90.0):
         res = _run_case("sessile-droplet", {"surface_tension.contact_angle_deg": theta, "case.end_time": T,
                                             "output.frames": False}, out / f"sessile-{theta:.0f}")
@@ -444,16 +460,54 @@ def check_sessile(quick, out):
                      f"base radius {1e3 * s['base_radius']:.3f} mm")
         series.append((theta, np.asarray(res.diagnostics["time"], float),
                        np.asarray(res.diagnostics["contact_angle"], float)))
+        profiles.append((theta, res, s))
     c.measured = "; ".join(parts) + " (started as a hemisphere, 90 deg)"
     c.error = max(abs(e) for e in errs)
     c.passed = all(abs(e) < 10.0 for e in errs)
-
-    def draw(ax):
-        for theta, t, th in series:
-            ax.plot(t, th, ".-", ms=3, label=f"shizuku, theta_e = {theta:.0f}")
-            ax.axhline(theta, color="k", lw=0.8)
-    c.plot = _plot(out / "sessile_contact_angle.png", "t [s]", "contact angle [deg]", draw)
+    c.plot = _sessile_plot(out / "sessile_contact_angle.png", series, profiles)
     return c
+
+
+def _sessile_plot(path, series, profiles):
+    """Left: the contact angle over time against theta_e.  Right: the final drops' cross-sections
+    (liquid particles within dx/2 of the plane y = y_centre) against the equilibrium cap of
+    theta_e and the drop's volume M / rho0 (solid), and the cap fitted to the particles (dashed)."""
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.2))
+    for k, (theta, t, th) in enumerate(series):
+        a1.plot(t, th, ".-", ms=3, color=f"C{k}", label=f"shizuku, theta_e = {theta:.0f}")
+        a1.axhline(theta, color="k", lw=0.8)
+    a1.set_xlabel("t [s]")
+    a1.set_ylabel("contact angle [deg]")
+    a1.legend()
+    for k, (theta, res, s) in enumerate(profiles):
+        cfg, st = res.config, res.state
+        dx, z0 = cfg.numerics.dx, _floor_height(cfg)
+        x = st.x[st.phase == LIQUID]
+        xc, yc = x[:, 0].mean(), x[:, 1].mean()
+        cut = np.abs(x[:, 1] - yc) < 0.5 * dx
+        a2.plot(1e3 * (x[cut, 0] - xc), 1e3 * (x[cut, 2] - z0), "o", ms=3, color=f"C{k}", alpha=0.6,
+                label=f"particles (y = centre), theta_e = {theta:.0f}")
+        volume = float(st.m[st.phase == LIQUID].sum()) / cfg.fluid.density
+        r, z = cap_profile(*equilibrium_cap(volume, theta))
+        a2.plot(1e3 * r, 1e3 * z, "-", color=f"C{k}", lw=1.5, label=f"cap of theta_e = {theta:.0f}, same volume")
+        if math.isfinite(s["cap_radius"]):
+            r, z = cap_profile(s["cap_radius"], -s["cap_radius"] * math.cos(math.radians(s["contact_angle"])))
+            a2.plot(1e3 * r, 1e3 * z, "--", color=f"C{k}", lw=1.0, label=f"fitted cap, {s['contact_angle']:.1f} deg")
+    a2.axhline(0.0, color="k", lw=1.0)
+    a2.set_aspect("equal")
+    a2.set_xlabel("x - x_centre [mm]")
+    a2.set_ylabel("z above the wall [mm]")
+    a2.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    return str(path)
 
 
 # --quick runs the collision at dx = 0.13 mm (1904 particles per drop, whose lattice volume is the
