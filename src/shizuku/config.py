@@ -246,6 +246,14 @@ def sphere_extent(b) -> tuple[np.ndarray, np.ndarray]:
 FACES = ("-x", "+x", "-y", "+y", "-z", "+z")
 
 
+def _overlaps(extent, box, wall) -> bool:
+    """Whether a body's axis-aligned extent overlaps the inside of a box wall (tilted walls: their
+    axis-aligned bounds)."""
+    lo, hi = extent
+    wlo, whi = box_extent(wall) if wall.tilt_deg else (np.asarray(box[0], float), np.asarray(box[1], float))
+    return bool(np.all(np.asarray(lo) < whi) and np.all(np.asarray(hi) > wlo))
+
+
 class BoxWall(_Section):
     shape: Literal["box"] = "box"
     lo: Vec3 = _f(..., "m", "lower corner of the container's inside")
@@ -328,7 +336,7 @@ class Config(_Section):
     domain: DomainSection = DomainSection()
     relaxation: RelaxationSection = RelaxationSection()
     output: OutputSection = OutputSection()
-    body: list[Body] = _f([], "-", "liquid bodies ([[body]] tables)")
+    body: list[Body] = _f([], "-", "liquid bodies ([[body]] tables)", validate_default=True)
     wall: list[Wall] = _f([], "-", "wall bodies ([[wall]] tables)")
 
     @field_validator("body")
@@ -374,6 +382,10 @@ class Config(_Section):
                     if not d.periodic[ax] and (blo[ax] < d.lo[ax] - 1e-12 or bhi[ax] > d.hi[ax] + 1e-12):
                         raise ValueError(f"body[{i}] reaches outside the domain on the {'xyz'[ax]} axis "
                                          f"([{blo[ax]:g}, {bhi[ax]:g}] m against domain [{d.lo[ax]:g}, {d.hi[ax]:g}] m)")
+        for i, w in enumerate(self.wall):
+            if isinstance(w, BoxWall) and not any(_overlaps(self._body_extent(b), (w.lo, w.hi), w) for b in self.body):
+                raise ValueError(f"wall[{i}] (a box from {list(w.lo)} to {list(w.hi)} m) holds none of the liquid "
+                                 "bodies: a box wall is a container, and its inside must overlap a [[body]]")
         n_est = self.estimated_particles()
         if n_est > self.numerics.max_particles:
             raise ValueError(f"about {n_est:.3g} particles at numerics.dx = {dx:g} m, more than numerics.max_particles = "
@@ -396,6 +408,10 @@ class Config(_Section):
             else:
                 n += (w.length + 2 * layers * dx) * (w.width + 2 * layers * dx) * layers * dx / dx ** 3
         return n
+
+    @staticmethod
+    def _body_extent(b):
+        return sphere_extent(b) if isinstance(b, SphereBody) else box_extent(b)
 
     # derived quantities -------------------------------------------------------------
     @property
@@ -531,6 +547,15 @@ def format_validation_error(err: ValidationError, source: str, overridden: tuple
             what = "section" if len(e["loc"]) == 1 else "key"
             msg = (f"unknown {what}{did_you_mean(e['loc'][-1], known_keys(tuple(e['loc'])))} (not part of the case "
                    "schema; see `shizuku check` or docs/case-reference.md)")
+        elif e["type"] in ("union_tag_not_found", "union_tag_invalid"):
+            tags = e.get("ctx", {}).get("expected_tags") or "'box', 'sphere'"
+            msg = (f"needs a shape key, one of {tags}" if e["type"] == "union_tag_not_found"
+                   else f"shape must be one of {tags} (got {e['ctx'].get('tag')!r})")
+            e = {**e, "input": None}
+        elif e["type"] == "model_type" and isinstance(e.get("input"), (str, int, float, bool, list)):
+            msg = "must be a table (a [section] of keys), not a value"
+        elif e["type"] == "list_type" and loc in ("body", "wall"):
+            msg = f"must be an array of tables ([[{loc}]] blocks of keys), not a value"
         elif msg.startswith("Value error, "):
             msg = msg[len("Value error, "):]
         inp = e.get("input")

@@ -626,12 +626,18 @@ def _main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
-def _prepare_out(out: Path, force: bool) -> None:
+def _check_out(out: Path, force: bool) -> None:
+    """Refuse an output path that is a file, or a non-empty directory without ``force`` (nothing
+    is created here: the case is built first)."""
     if out.exists() and not out.is_dir():
         raise CaseError(f"output path {str(out)!r} exists and is not a directory.")
     if out.exists() and any(out.iterdir()) and not force:
         raise CaseError(f"output directory {str(out)!r} is not empty; use --force to overwrite it or "
                         f"--resume to continue the run in it.")
+
+
+def _prepare_out(out: Path, force: bool) -> None:
+    _check_out(out, force)
     if out.exists() and force:
         for name in ("frames",):
             d = out / name
@@ -743,10 +749,12 @@ def run(case, out=None, *, end_time: float | None = None, overrides=None, force:
         cfg = cfg.model_copy(update={"case": cfg.case.model_copy(update={"end_time": float(end_time)})})
     outp = Path(out) if out is not None else None
     if outp is not None:
+        _check_out(outp, force)
+    sim = Simulation(cfg, outp, log=log)
+    sim.initialise()   # the particles exist before anything is written
+    if outp is not None:
         _prepare_out(outp, force)
         write_text(outp / "config.toml", config_to_toml(cfg))
-    sim = Simulation(cfg, outp, log=log)
-    sim.initialise()
     summary = sim.run(cfg.case.end_time, progress)
     return Result(sim.state, _diag_columns(sim), summary, outp, cfg)
 

@@ -93,3 +93,85 @@ def test_random_small_runs(tmp_path, dx, end, visc, tol):
     assert result.exit_code in (0, 2, 3), result.output
     assert result.exception is None or isinstance(result.exception, SystemExit), result.output
     assert "Traceback" not in result.output
+
+
+STRUCTURE_CASES = ["hydrostatic", "dam-break", "sessile-droplet", "film-solidification"]
+TREES = {c: tomllib.loads(builtin_cases()[c].read_text()) for c in STRUCTURE_CASES}
+OPS = ["drop", "empty", "scalar", "list", "no_bodies", "empty_body", "extra_body", "body_no_key", "body_bad_shape",
+       "no_walls", "empty_wall", "wall_elsewhere", "body_outside"]
+
+
+def _mutate(tree: dict, op: str, section: str, k: int) -> dict:
+    import copy
+
+    t = copy.deepcopy(tree)
+    bodies, walls = t.get("body", []), t.get("wall", [])
+    if op == "drop":
+        t.pop(section, None)
+    elif op == "empty":
+        t[section] = {}
+    elif op == "scalar":
+        t[section] = 3
+    elif op == "list":
+        t[section] = [1, 2]
+    elif op == "no_bodies":
+        t["body"] = []
+    elif op == "empty_body":
+        t["body"] = bodies + [{}]
+    elif op == "extra_body" and bodies:
+        t["body"] = bodies + [copy.deepcopy(bodies[k % len(bodies)])]
+    elif op == "body_no_key" and bodies:
+        b = bodies[k % len(bodies)]
+        b.pop(sorted(b)[k % len(b)])
+    elif op == "body_bad_shape" and bodies:
+        bodies[k % len(bodies)]["shape"] = "cube"
+    elif op == "no_walls":
+        t["wall"] = []
+    elif op == "empty_wall":
+        t["wall"] = walls + [{}]
+    elif op == "wall_elsewhere" and walls:
+        w = walls[k % len(walls)]
+        if w.get("shape") == "box":
+            w["lo"], w["hi"] = [10.0, 10.0, 10.0], [11.0, 11.0, 11.0]
+    elif op == "body_outside" and bodies:
+        b = bodies[k % len(bodies)]
+        for key in ("center", "lo", "hi"):
+            if key in b:
+                b[key] = [v + 100.0 for v in b[key]]
+    return t
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(case=st.sampled_from(STRUCTURE_CASES), ops=st.lists(st.tuples(st.sampled_from(OPS), st.sampled_from(SECTIONS),
+                                                                      st.integers(0, 7)), min_size=1, max_size=3))
+def test_structural_mutations(tmp_path, case, ops):
+    """Missing, empty, mistyped and repeated sections and array-of-table entries: a clean
+    paragraph and exit 2 (or a valid case), and no output directory from a case that is refused."""
+    tree = TREES[case]
+    for op, section, k in ops:
+        tree = _mutate(tree, op, section, k)
+    text = tomli_w.dumps(tree)
+    checked = _run_cli(tmp_path, text, "check", "--no-time")
+    _check_outcome(checked)
+    if checked.exit_code == 0:
+        return   # (a valid case: the runs of valid cases are tested elsewhere)
+    import tempfile
+
+    out = Path(tempfile.mkdtemp(dir=tmp_path)) / "out"   # (one per example: tmp_path is shared by them)
+    result = _run_cli(tmp_path, text, "run", "--out", str(out), "--quiet")
+    assert result.exit_code == 2, result.output
+    assert not out.exists(), f"a refused case made its output directory:\n{result.output}"
+    assert "Traceback" not in result.output and "\n\n" not in result.output.strip()
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(case=st.sampled_from(STRUCTURE_CASES), k=st.integers(0, 50))
+def test_repeated_sections(tmp_path, case, k):
+    """A section header written twice (TOML forbids it): the error names the line."""
+    lines = builtin_cases()[case].read_text().splitlines()
+    headers = [i for i, s in enumerate(lines) if s.startswith("[") and not s.startswith("[[")]
+    i = headers[k % len(headers)]
+    text = "\n".join(lines + ["", lines[i], "# repeated"]) + "\n"
+    result = _run_cli(tmp_path, text, "check", "--no-time")
+    _check_outcome(result)
+    assert result.exit_code == 2 and "twice" in result.output and "line" in result.output

@@ -45,6 +45,11 @@ def test_bad_case_files(tmp_path, text, needle):
     assert r.returncode == 2 and "Traceback" not in r.stderr
 
 
+def test_toml_syntax_error_names_line_and_column(tmp_path):
+    r = shizuku("check", _case(tmp_path, '[case]\nname = "x"\nend_time = 1.0 1\n'))
+    assert r.returncode == 2 and "not valid TOML" in r.stderr and "(at line 3, column 16)" in r.stderr, r.stderr
+
+
 def test_unknown_case_and_missing_file(tmp_path):
     r = shizuku("run", "no-such-case", "--out", str(tmp_path / "o"))
     assert r.returncode == 2 and "unknown case" in r.stderr and "Traceback" not in r.stderr
