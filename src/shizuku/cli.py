@@ -255,7 +255,8 @@ class _Progress:
 @click.option("--set", "overrides", multiple=True, metavar="SECTION.KEY=VALUE", help="override a case key")
 @click.option("--resume", "resume_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="continue the run in this directory from its checkpoint")
-@click.option("--force", is_flag=True, help="overwrite a non-empty output directory")
+@click.option("--force", is_flag=True, help="overwrite a non-empty output directory; with --resume: resume a "
+              "case whose config.toml was edited in physics keys")
 @click.option("--quiet", is_flag=True, help="no progress output")
 @click.option("--threads", type=int, default=None, help="threads for the kernels (default: all cores)")
 def run_cmd(case, out, end_time, overrides, resume_dir, force, quiet, threads):
@@ -275,7 +276,9 @@ def run_cmd(case, out, end_time, overrides, resume_dir, force, quiet, threads):
             from .errors import CaseError
 
             raise CaseError(f"--end-time must be positive (got {end_time:g}).")
-        log = (lambda m: None) if quiet else (lambda m: click.echo(m, err=True))
+        # --quiet: no progress or notes, but warnings still
+        log = ((lambda m: click.echo(m, err=True) if m.startswith("warning") else None) if quiet
+               else (lambda m: click.echo(m, err=True)))
         given = {}
         if resume_dir is not None:
             cfg_path = resume_dir / "config.toml"
@@ -301,7 +304,7 @@ def run_cmd(case, out, end_time, overrides, resume_dir, force, quiet, threads):
         try:
             if resume_dir is not None:
                 res = resume(resume_dir, end_time=end_time, progress=prog, log=log, threads=threads,
-                             output_interval=given.get("output_interval"))
+                             output_interval=given.get("output_interval"), force=force)
             else:
                 res = run(cfg, out, end_time=end_time, force=force, progress=prog, log=log, threads=threads)
         finally:

@@ -86,6 +86,11 @@ class TimeSection(_Section):
     thermal_number: float = _f(0.1, "-", "thermal limit: dt <= thermal_number * h^2 * rho C / K", gt=0.0, le=0.5)
     dt_max: float = _f(1.0e-3, "s", "largest time step allowed", gt=0.0)
     dt_min: float = _f(1.0e-10, "s", "time-step floor; a step below it stops the run", gt=0.0)
+    retries: int = _f(3, "-", "a step that fails (a NaN, a particle in a wall or out of the domain, the correction at "
+                      "its cap for solver.max_nonconverged_steps steps, dt below dt_min) is taken again from the state "
+                      "before it with dt halved (from the last output's state where that one is broken), up to this "
+                      "many times before the run stops; dt then regrows by 1.25 per step. 0: stop at the first "
+                      "failure", ge=0, le=30)
 
 
 class SolverSection(_Section):

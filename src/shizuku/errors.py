@@ -19,3 +19,17 @@ class SimulationError(ShizukuError):
     The run loop writes the last good state before raising it."""
 
     exit_code = 3
+
+
+class OutputError(ShizukuError):
+    """A result file could not be written (no space, no permission, the directory gone).
+
+    The run stops; every file written before is intact (each was written to a temporary name
+    and renamed), and the last checkpoint resumes it once the cause is fixed."""
+
+    exit_code = 4
+
+
+class CheckpointError(CaseError):
+    """A checkpoint that cannot be resumed from: missing, truncated, altered, or of another
+    format; the message names the file and the damage."""

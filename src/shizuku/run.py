@@ -19,17 +19,18 @@ import json
 import math
 import signal
 import time as _time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
 from . import analysis, geometry, neighbors, timestep
 from .config import Config, config_to_toml, load_case
-from .errors import CaseError, SimulationError
+from .errors import CaseError, OutputError, SimulationError
 from .io.atomic import write_text
 from .io.diagnostics import read_csv
-from .io.output import CHECKPOINT, RunOutput
+from .io.checkpoint import has_checkpoint
+from .io.output import CHECKPOINT, PREVIOUS, RunOutput
 from .kernels import lattice_moments, mcg_moment, sigma3d
 from .kernels import w as w_scalar
 from .physics import heat as heat_mod
@@ -190,6 +191,10 @@ class Simulation:
         self.heat = None
         self.initial: dict = {}
         self.stage_times: dict | None = None   # {stage: seconds} where the loop's parts are timed (profile_step.py)
+        self.dt_cap = math.inf        # after a failed step: the retry's dt, regrowing (checkpointed)
+        self._snapshot = None         # (arrays, meta) of the last output row, for a retry that needs it
+        self._failed_at = -math.inf   # simulated time of the last failure and the retries since
+        self._retries_here = 0
 
     # -- set-up -------------------------------------------------------------------------
     def initialise(self) -> None:
@@ -258,23 +263,34 @@ class Simulation:
                                               k_liquid=self.cfg.fluid.conductivity)
 
     # -- neighbours -----------------------------------------------------------------------
-    def rebuild(self) -> None:
+    def rebuild(self, built: np.ndarray | None = None) -> None:
         """Neighbour lists in cell order, over the active particles only (runstate.ActiveRegion):
         the liquid and solid, and the wall particles near them.  They are the first ``n_active``
-        rows of the state; the far walls stay behind them, untouched, with empty lists."""
+        rows of the state; the far walls stay behind them, untouched, with empty lists.
+
+        ``built``: the positions the lists of a checkpointed run were built from (restore), with
+        its active region already set: the same lists are made again, in the order the state
+        already has, so that the resumed run goes on exactly as the run it continues."""
         s = self.state
         per = self.cfg.domain.periodic
-        for k in range(3):
-            if per[k]:
-                s.x[:, k] = self.lo[k] + np.mod(s.x[:, k] - self.lo[k], self.hi[k] - self.lo[k])
         radius = (2.0 + self.cfg.numerics.skin) * self.par.h
-        reselected = self.active.select(s, radius, per)
+        if built is None:
+            for k in range(3):
+                if per[k]:
+                    s.x[:, k] = self.lo[k] + np.mod(s.x[:, k] - self.lo[k], self.hi[k] - self.lo[k])
+            reselected = self.active.select(s, radius, per)
+        else:
+            reselected = True
         na = self.n_active
-        order, grid, cell_start = neighbors.sort_order(s.x[:na], radius, self.lo, self.hi, per)
-        s.permute_head(order)
+        xb = s.x[:na] if built is None else built
+        order, grid, cell_start = neighbors.sort_order(xb, radius, self.lo, self.hi, per)
+        s.permute_head(order)   # (the identity where ``built`` is given: the state is in its cell order)
+        if built is not None:
+            xb = np.ascontiguousarray(built[order])
         # lists for liquid/solid particles, and for the wall particles next to them (their
         # pressure and ghost values are extrapolated from the liquid); far walls need none
-        self.nl = neighbors.build_material_and_wall_lists(s.x[:na], s.phase[:na] == WALL, grid, cell_start, radius,
+        self.nl = neighbors.build_material_and_wall_lists(xb if built is not None else s.x[:na],
+                                                          s.phase[:na] == WALL, grid, cell_start, radius,
                                                           per, self.par.box,
                                                           cap_hint=self.nl.max_count if self.nl is not None else 0,
                                                           n_total=s.n)
@@ -326,7 +342,9 @@ class Simulation:
         self.lims = timestep.limits(self.cfg, self.par.h, v_int, nu, rho_min, accel,
                                     gamma=self.cfg.surface_tension.coefficient, diffusivity=alpha, vmax_free=v_free)
         dt, self.lim_name = timestep.choose(self.lims)
-        if dt < self.cfg.time.dt_min:
+        if self.dt_cap < dt:
+            dt, self.lim_name = self.dt_cap, "retry"
+        if not dt >= self.cfg.time.dt_min:   # (a NaN too)
             raise SimulationError(f"the time step collapsed to {dt:.3g} s (limit '{self.lim_name}', floor "
                                   f"time.dt_min = {self.cfg.time.dt_min:g} s) at t = {self.t:.6g} s, step {self.step}; "
                                   f"max |v| = {vmax:.3g} m/s.")
@@ -410,9 +428,16 @@ class Simulation:
         # the step changes the active head only (the far walls behind it have no neighbours)
         na = self.n_active
         backup = {k: getattr(s, k)[:na].copy() for k in changed}
+        self.dt_tried = dt
         info = self._advance(dt, heat=True)
+        st = self.stats
         try:
             self._timed("checks", self.check)
+            if not info.converged and st.consecutive_nonconverged + 1 >= self.cfg.solver.max_nonconverged_steps:
+                raise SimulationError(
+                    f"the position correction did not converge for {st.consecutive_nonconverged + 1} steps in a row "
+                    f"(density error {info.density_error:.3g} > solver.density_tolerance = {self.par.solver.tol:g} "
+                    f"after {self.par.solver.max_iter} sweeps) at t = {self.t + dt:.6g} s, step {self.step + 1}.")
         except SimulationError:
             for k, a in backup.items():
                 getattr(s, k)[:na] = a
@@ -420,19 +445,60 @@ class Simulation:
         self.t += dt
         self.step += 1
         self.dt_last = dt
-        st = self.stats
         st.add_step(info)
         self._interval.add_step(info)
-        if not info.converged:
-            if st.consecutive_nonconverged == 1:
-                self.log(f"warning: position correction did not reach {self.par.solver.tol:g} within "
-                         f"{self.par.solver.max_iter} sweeps at t = {self.t:.6g} s (error {info.density_error:.3g})")
-            if st.consecutive_nonconverged >= self.cfg.solver.max_nonconverged_steps:
-                raise SimulationError(
-                    f"the position correction did not converge for {st.consecutive_nonconverged} steps in a row "
-                    f"(density error {info.density_error:.3g} > solver.density_tolerance = {self.par.solver.tol:g} after "
-                    f"{self.par.solver.max_iter} sweeps) at t = {self.t:.6g} s, step {self.step}.")
+        if not info.converged and st.consecutive_nonconverged == 1:
+            self.log(f"warning: position correction did not reach {self.par.solver.tol:g} within "
+                     f"{self.par.solver.max_iter} sweeps at t = {self.t:.6g} s (error {info.density_error:.3g})")
+        if self.dt_cap < math.inf:   # after a retry: regrow
+            self.dt_cap = self.dt_cap * self.REGROWTH if self.dt_cap * self.REGROWTH < self.cfg.time.dt_max else math.inf
         self.last_info = info
+
+    REGROWTH = 1.25   # per accepted step, of the time step after a retry
+
+    def healing_step(self, end_time: float) -> None:
+        """One step, taken again after a failure (time.retries): from the state before it with
+        dt halved where that state is sound, else from the last output row's state (a NaN or a
+        time-step collapse already in the state, which a smaller step cannot cure).  Retries
+        count against time.retries until the run gets past the time of the failure; then the
+        run stops with the step's error."""
+        while True:
+            try:
+                self.do_step(end_time)
+                if self.t > self._failed_at:
+                    self._retries_here = 0
+                return
+            except SimulationError as exc:
+                if self._retries_here >= self.cfg.time.retries:
+                    if self._retries_here:
+                        raise SimulationError(f"{exc} (after {self._retries_here} retries with smaller time "
+                                              "steps)") from None
+                    raise
+                self._retry(exc)
+
+    def _retry(self, exc: SimulationError) -> None:
+        """Go back for a retry: to the state before the failed step (do_step restored it), or to
+        the last output row's snapshot where that state is itself broken; halve the time step."""
+        self._retries_here += 1
+        tried = getattr(self, "dt_tried", math.nan)
+        # the retries count until the run is past the time the failed step was to reach
+        self._failed_at = max(self._failed_at, self.t + (tried if math.isfinite(tried) else 0.0))
+        sound = self.checks.broken(self._head(), self.t) is None and "time step collapsed" not in str(exc)
+        if not sound and self._snapshot is not None:
+            kept = self.stats.wall_time, self.stats.retries   # (real time spent, and the count, stay)
+            self._load(*self._snapshot)
+            self.stats.wall_time, self.stats.retries = kept
+            where = f"the last output row's state (t = {self.t:.6g} s)"
+            tried = min(tried, self.dt_last) if math.isfinite(tried) else self.dt_last
+        else:
+            where = f"the state before it (t = {self.t:.6g} s)"
+        if not math.isfinite(tried):
+            tried = self.dt_last
+        self.dt_cap = 0.5 * tried
+        self.stats.retries += 1
+        self._interval.retries += 1
+        self.log(f"warning: a step failed ({exc}); retry {self._retries_here} of {self.cfg.time.retries} from "
+                 f"{where} with dt <= {self.dt_cap:.3g} s")
 
     # -- output -----------------------------------------------------------------------------
     def point_data(self, sel: np.ndarray) -> dict[str, np.ndarray]:
@@ -455,7 +521,8 @@ class Simulation:
             "momentum_x": float(mv[:, 0].sum()), "momentum_y": float(mv[:, 1].sum()), "momentum_z": float(mv[:, 2].sum()),
             "n_liquid": int(liq.sum()), "n_solid": int((s.phase == SOLID).sum()), "n_wall": int((s.phase == WALL).sum()),
             "step": self.step, "iterations_mean": iv.sweeps_mean,
-            "iterations_max": iv.sweeps_max, "nonconverged_steps": iv.nonconv, "dt_limit": self.lim_name,
+            "iterations_max": iv.sweeps_max, "nonconverged_steps": iv.nonconv, "retries": iv.retries,
+            "dt_limit": self.lim_name,
             **{f"dt_{k}": float(self.lims[k]) for k in timestep.REPORTED},
             "velocity_max": timestep.max_speed(v),
             "pressure_max": float(s.p[liq].max()) if liq.any() else 0.0,
@@ -490,31 +557,78 @@ class Simulation:
         if self.out is None:
             self.diag.add(self.diag_row())
             self._reset_interval()
+            if self.cfg.time.retries and not final:
+                self._snapshot = ({k: a.copy() for k, a in self.state.arrays().items()}, self._meta())
             return
+        if not final:
+            self.output.check_space(self.log)
         self.output.write_frame(self.state, self.t, self.point_data)
         self.diag.add(self.diag_row())
-        self.diag.write()
+        self.output.written += self.diag.write()
         self._reset_interval()
+        if self.cfg.output.checkpoint and not final:
+            # fresh lists and active region at every checkpoint: the run goes on from the state
+            # and lists the checkpoint holds (as a resumed run does)
+            self.active.reset()
+            self.rebuild()
         if self.cfg.output.checkpoint or final:
             self.write_checkpoint()
-            if not final:
-                # a resumed run rebuilds its lists (and cell order) on restore; doing the same here
-                # keeps both on the same summation order, so resuming is bit-for-bit
-                self.active.reset()
-                self.rebuild()
+        self.output.end_row()
+        if self.cfg.time.retries and not final:
+            self._snapshot = ({k: a.copy() for k, a in self.state.arrays().items()}, self._meta())
 
     def _reset_interval(self) -> None:
         self._interval = IntervalStats()
 
-    def write_checkpoint(self) -> None:
-        meta = {"time": self.t, "step": self.step, "next_output": self.next_output,
+    def _meta(self) -> dict:
+        """The loop's counters, as a checkpoint holds them."""
+        return {"time": self.t, "step": self.step, "next_output": self.next_output,
                 "stats": json.dumps(self.stats.to_dict()), "mass0": self.mass0,
-                "dt_last": self.dt_last, "initial": json.dumps(self.initial)}
-        self.output.write_checkpoint(self.state, meta)
+                "dt_last": self.dt_last, "initial": json.dumps(self.initial),
+                "config": config_to_toml(self.cfg), "dt_cap": self.dt_cap,
+                "omega": float(self.ws.omega) if self.ws is not None else math.inf,
+                "frame": self.output.frame, "pvd": json.dumps(self.output.pvd),
+                "interval": json.dumps(asdict(self._interval)), "active": json.dumps(self.active.to_dict()),
+                "x_built": self.nl.x_built.copy()}
 
-    def restore(self) -> None:
-        s, meta = self.output.read_checkpoint()
+    def write_checkpoint(self) -> None:
+        self.output.write_checkpoint(self.state, self._meta())
+
+    def restore(self, force: bool = False) -> None:
+        """The state and counters of the newest intact checkpoint.  A case that differs from the
+        one the checkpoint ran (its config.toml edited) is refused unless ``force``, where more
+        than :data:`RESUMABLE_KEYS` changed; the changed keys are named either way."""
+        s, meta = self.output.read_checkpoint(self.log)
+        from . import __version__
+
+        if meta.get("shizuku_version") != __version__:
+            self.log(f"warning: the checkpoint was written by shizuku {meta.get('shizuku_version')}, this is "
+                     f"{__version__}: the resumed run may differ from one run by a single version")
+        if "config" in meta:
+            changed = changed_keys(load_config_text(meta["config"]), self.cfg)
+            physics = [k for k in changed if k not in RESUMABLE_KEYS]
+            if physics and not force:
+                raise CaseError(
+                    f"the case in {str(self.out / 'config.toml')!r} differs from the one the checkpoint ran in "
+                    f"{', '.join(physics)}: resuming would change the physics on the way. Undo the change, or give "
+                    "--force to resume with it (the run is then no longer one case); only "
+                    f"{', '.join(sorted(RESUMABLE_KEYS))} may change freely.")
+            if changed:
+                self.log(f"{'warning: ' if physics else ''}resuming with changed {', '.join(changed)}")
+        self._load(s, meta)
+        self.diag.load_until(self.t)
+
+    def _load(self, arrays, meta: dict) -> None:
+        """The state (a ParticleState, or its arrays, copied) and counters of a checkpoint or of
+        the last output row's snapshot; the terms and lists are made anew, as in a new run."""
+        s = arrays if isinstance(arrays, ParticleState) else ParticleState({k: a.copy() for k, a in arrays.items()})
         self.state = s
+        self.output.frame = int(meta["frame"])
+        self.output.pvd = [tuple(e) for e in json.loads(meta["pvd"])]
+        self.dt_cap = float(meta.get("dt_cap", math.inf))
+        self._interval = IntervalStats(**json.loads(meta["interval"])) if "interval" in meta else IntervalStats()
+        self.nl = self.ws = None
+        self.active = ActiveRegion.from_dict(json.loads(meta["active"])) if "active" in meta else ActiveRegion()
         self.t, self.step = float(meta["time"]), int(meta["step"])
         self.next_output = float(meta["next_output"])
         self.stats = RunStats.from_dict(json.loads(meta["stats"]))
@@ -523,8 +637,8 @@ class Simulation:
         self.initial = json.loads(meta["initial"]) if "initial" in meta else {}
         self._set_domain()
         self._make_terms()
-        self.diag.load_until(self.t)
-        self.rebuild()
+        self.rebuild(built=meta.get("x_built"))
+        self.ws.omega = float(meta.get("omega", math.inf))   # the correction's relaxation, as it had lowered
 
     def summary(self, status: str, reason: str = "") -> dict:
         """summary.json's content: ``status`` (completed, failed, interrupted) and its ``reason``
@@ -541,6 +655,7 @@ class Simulation:
             "density_error_max": st.density_error_max, "nonconverged_steps": st.nonconverged_total,
             "mass_change": (mass - self.mass0) / self.mass0, "wall_time_s": st.wall_time,
             "wall_guard_corrections": int(st.wall_guard_corrections), "particles_removed": int(st.removed),
+            "retries": int(st.retries),
             "particle_steps_per_s": (st.steps_total * int((s.phase != WALL).sum()) / st.wall_time)
             if st.wall_time > 0 else 0.0,
         }
@@ -556,20 +671,20 @@ class Simulation:
     # -- the loop -------------------------------------------------------------------------
     def run(self, end_time: float, progress=None) -> dict:
         interval = self.cfg.case.output_interval
-        if self.step == 0 and self.frame == 0:
-            # the first output row, at t = 0; its checkpoint records the next output time, so a
-            # run resumed from it goes on to that time
-            self.next_output = interval
-            self.write_output()
         old = self._install_signals()
         t_wall = _time.perf_counter()
         status = "completed"
         try:
+            if self.step == 0 and self.frame == 0:
+                # the first output row, at t = 0; its checkpoint records the next output time, so a
+                # run resumed from it goes on to that time
+                self.next_output = interval
+                self.write_output()
             while self.t < end_time * (1 - 1e-12):
                 self.release_gates()
                 t0 = _time.perf_counter()
                 try:
-                    self.do_step(end_time)
+                    self.healing_step(end_time)
                 finally:
                     self.stats.wall_time += _time.perf_counter() - t0
                 if self.t >= self.next_output * (1 - 1e-12) or self.t >= end_time * (1 - 1e-12):
@@ -580,6 +695,16 @@ class Simulation:
                     progress(self)
                 if self._stop_signal is not None:
                     raise Interrupted(self._stop_signal)
+        except OutputError as exc:
+            # a file could not be written: what was written before stays as it is; the summary
+            # says why where it still fits
+            err = self._stopped_by(exc)
+            if self.out is not None:
+                try:
+                    write_text(self.out / "summary.json", summary_json(self.summary("failed", str(err))))
+                except OutputError:
+                    pass
+            raise err from None
         except SimulationError as exc:
             status = "failed"
             if self.out is not None:
@@ -601,8 +726,28 @@ class Simulation:
         summary = self.summary(status, f"reached the end time {end_time:.6g} s")
         summary["wall_time_total_s"] = _time.perf_counter() - t_wall
         if self.out is not None:
-            write_text(self.out / "summary.json", summary_json(summary))
+            try:
+                write_text(self.out / "summary.json", summary_json(summary))
+            except OutputError as exc:
+                raise self._stopped_by(exc) from None
         return summary
+
+    def _stopped_by(self, exc: OutputError) -> OutputError:
+        """``exc`` with what it means for this run: where it stopped and how to go on (resume from
+        the checkpoint that is on disk, or rerun where none is yet)."""
+        advice = getattr(exc, "advice", "fix the cause")
+        on_disk = self.out is not None and has_checkpoint(self.out)
+        if on_disk:
+            from .io.checkpoint import CHECKPOINT as newest
+
+            how = (f"the checkpoint on disk ({newest}) continues it: {advice} and resume "
+                   f"(shizuku run --resume {self.out})")
+        else:
+            how = f"no checkpoint was written yet: {advice} and rerun (--force)"
+        err = OutputError(f"{exc} The run stopped at t = {self.t:.6g} s (step {self.step}); every file written "
+                          f"before is intact, and {how}.")
+        err.advice = advice
+        return err
 
     def _install_signals(self):
         if not _main_thread():
@@ -644,9 +789,14 @@ def _prepare_out(out: Path, force: bool) -> None:
             if d.is_dir():
                 for f in d.iterdir():
                     f.unlink()
-        for f in ("particles.pvd", "diagnostics.csv", "summary.json", CHECKPOINT, "config.toml"):
+        for f in ("particles.pvd", "diagnostics.csv", "summary.json", CHECKPOINT, PREVIOUS, "config.toml"):
             (out / f).unlink(missing_ok=True)
-    (out / "frames").mkdir(parents=True, exist_ok=True)
+    try:
+        (out / "frames").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        from .io.atomic import output_error
+
+        raise output_error(out / "frames", exc) from None
 
 
 def kernels_cached(package: Path | None = None) -> bool:
@@ -760,7 +910,7 @@ def run(case, out=None, *, end_time: float | None = None, overrides=None, force:
 
 
 def resume(out, *, end_time: float | None = None, progress=None, log=None, threads: int | None = None,
-           output_interval: float | None = None) -> Result:
+           output_interval: float | None = None, force: bool = False) -> Result:
     """Continue the run in ``out`` from its checkpoint and return a :class:`Result`.
 
     Args:
@@ -769,6 +919,11 @@ def resume(out, *, end_time: float | None = None, progress=None, log=None, threa
             one extends a finished run.
         progress, log, threads: as for :func:`run`.
         output_interval: a new ``case.output_interval`` [s], used from the next output on.
+        force: resume even where the run's config.toml was edited in keys that change the
+            physics (they are named in the error otherwise).
+
+    The newest intact checkpoint is used: ``checkpoint.h5``, or ``checkpoint.prev.h5`` with a
+    warning where the newest is damaged (its checksum differs, or it is truncated).
 
     The run's ``config.toml`` is updated with the new end time and output interval; the
     result files are appended to, and the continued run equals an uninterrupted one bitwise.
@@ -776,8 +931,9 @@ def resume(out, *, end_time: float | None = None, progress=None, log=None, threa
     """
     set_threads(threads)
     outp = Path(out)
-    if not (outp / CHECKPOINT).exists() or not (outp / "config.toml").exists():
-        raise CaseError(f"{str(outp)!r} holds no run to resume (needs config.toml and {CHECKPOINT}).")
+    if not has_checkpoint(outp) or not (outp / "config.toml").exists():
+        raise CaseError(f"{str(outp)!r} holds no run to resume (needs config.toml and {CHECKPOINT} "
+                        f"or {PREVIOUS}).")
     cfg = load_case(outp / "config.toml")
     changes = {k: float(v) for k, v in (("end_time", end_time), ("output_interval", output_interval)) if v is not None}
     for k, v in changes.items():
@@ -785,14 +941,47 @@ def resume(out, *, end_time: float | None = None, progress=None, log=None, threa
             raise CaseError(f"case.{k} must be positive (got {v:g}) to resume {str(outp)!r}.")
     if changes:
         cfg = cfg.model_copy(update={"case": cfg.case.model_copy(update=changes)})
-        write_text(outp / "config.toml", config_to_toml(cfg))
     sim = Simulation(cfg, outp, log=log)
-    sim.restore()
+    sim.restore(force=force)
+    if changes:
+        write_text(outp / "config.toml", config_to_toml(cfg))
     if sim.t >= cfg.case.end_time * (1 - 1e-12):
         sim.log(f"warning: the run in {str(outp)!r} is already at t = {sim.t:.6g} s, not before its end time "
                 f"{cfg.case.end_time:.6g} s; nothing to continue (give a later --end-time to extend it)")
     summary = sim.run(cfg.case.end_time, progress)
     return Result(sim.state, _diag_columns(sim), summary, outp, cfg)
+
+
+# the keys a resumed run may change without --force: they do not touch the physics
+RESUMABLE_KEYS = frozenset({"case.end_time", "case.output_interval", "case.name", "case.description"})
+
+
+def load_config_text(text: str) -> Config:
+    """A Config from the TOML text a checkpoint carries (validated like a case file)."""
+    import tomllib
+
+    from .config import config_from_tree
+
+    return config_from_tree(tomllib.loads(text), "the checkpoint's case")
+
+
+def changed_keys(a: Config, b: Config) -> list[str]:
+    """The dotted keys (``fluid.viscosity``, ``body.0.radius``) whose values differ in a and b."""
+    def flat(v, prefix=""):
+        if isinstance(v, dict):
+            out = {}
+            for k, x in v.items():
+                out.update(flat(x, f"{prefix}{k}."))
+            return out
+        if isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+            out = {f"{prefix}count": len(v)}
+            for i, x in enumerate(v):
+                out.update(flat(x, f"{prefix}{i}."))
+            return out
+        return {prefix[:-1]: v}
+
+    fa, fb = flat(a.model_dump(mode="json")), flat(b.model_dump(mode="json"))
+    return sorted(k for k in set(fa) | set(fb) if fa.get(k) != fb.get(k))
 
 
 def _diag_columns(sim: Simulation) -> dict:

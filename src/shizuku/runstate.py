@@ -28,6 +28,7 @@ class RunStats:
     removed: int = 0                     # particles removed on leaving the domain
     wall_guard_corrections: int = 0      # particles the wall guard pushed out of walls
     viscous_dissipation: float = 0.0     # kinetic energy the viscous term has taken from the liquid [J]
+    retries: int = 0                     # failed steps taken again with a smaller dt (time.retries)
 
     def add_step(self, info) -> None:
         """Count one step's step.StepInfo."""
@@ -59,6 +60,7 @@ class IntervalStats:
     sweeps_max: int = 0
     err_max: float = 0.0
     nonconv: int = 0
+    retries: int = 0
 
     def add_step(self, info) -> None:
         self.sweeps += info.sweeps
@@ -90,6 +92,20 @@ class ActiveRegion:
     def reset(self) -> None:
         """Choose the region again at the next :meth:`select`."""
         self._box = None
+
+    def to_dict(self) -> dict:
+        """The region as JSON-able values (checkpoints)."""
+        box = None if self._box is None else [list(map(float, self._box[0])), list(map(float, self._box[1])),
+                                              int(self._box[2])]
+        return {"n_active": int(self.n_active), "box": box}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ActiveRegion":
+        r = cls()
+        r.n_active = int(d["n_active"])
+        b = d["box"]
+        r._box = None if b is None else (np.asarray(b[0], float), np.asarray(b[1], float), int(b[2]))
+        return r
 
     def select(self, s, radius: float, periodic) -> bool:
         """Bring the active particles of the state ``s`` to its head (n_active of them); returns

@@ -1,5 +1,7 @@
-"""kill -9 at random moments, resume, and compare with an uninterrupted run: every file
-stays readable, and the final state is bit-for-bit the uninterrupted one."""
+"""kill -9 and SIGTERM at random moments, resume, and compare with an uninterrupted run: every
+file stays readable, and the final state is bit-for-bit the uninterrupted one (the Poiseuille
+flow, and a drop whose correction lowers its relaxation on the way: state carried from step to
+step that the checkpoint must hold)."""
 
 from __future__ import annotations
 
@@ -42,22 +44,29 @@ def _final(out: Path):
     return s.x[o], s.v[o], s.p[o], meta["time"]
 
 
-def test_sigkill_and_resume_equals_uninterrupted(tmp_path):
+CASES = {"poiseuille": ARGS,
+         "static-droplet": ["--set", "case.end_time=0.2", "--set", "case.output_interval=0.01"]}
+
+
+@pytest.mark.parametrize("case,sig", [("poiseuille", signal.SIGKILL),
+                                      pytest.param("static-droplet", signal.SIGKILL, marks=pytest.mark.slow),
+                                      pytest.param("static-droplet", signal.SIGTERM, marks=pytest.mark.slow)])
+def test_a_signal_and_resume_equals_uninterrupted(tmp_path, case, sig):
     rng = random.Random(7)
-    # a short first run compiles and caches the case's kernels, so that the reference and the
-    # killed runs all load the same machine code (a kernel compiled in the running process is
-    # optimised differently from the cached one and differs in the last bits: numba #10617,
-    # tests/robustness/test_thread_determinism.py)
-    subprocess.run(_cli("run", "poiseuille", "--out", str(tmp_path / "warm-up"), "--quiet",
-                        "--set", "case.end_time=0.0125", "--set", "case.output_interval=0.0125"), check=True)
+    args = CASES[case]
+    # a first run of the same case compiles and caches every kernel it reaches, so that the
+    # reference and the killed runs all load the same machine code (a kernel compiled in the
+    # running process is optimised differently from the cached one and differs in the last
+    # bits: numba #10617, tests/robustness/test_thread_determinism.py)
+    subprocess.run(_cli("run", case, "--out", str(tmp_path / "warm-up"), "--quiet", *args), check=True)
     ref = tmp_path / "ref"
-    subprocess.run(_cli("run", "poiseuille", "--out", str(ref), "--quiet", *ARGS), check=True)
+    subprocess.run(_cli("run", case, "--out", str(ref), "--quiet", *args), check=True)
     out = tmp_path / "killed"
     kills = 0
     started = False
     for attempt in range(12):
-        if not started or not (out / "checkpoint.h5").exists():
-            cmd = _cli("run", "poiseuille", "--out", str(out), "--quiet", "--force", *ARGS)
+        if not started or not checkpoint.has_checkpoint(out):
+            cmd = _cli("run", case, "--out", str(out), "--quiet", "--force", *args)
         else:
             cmd = _cli("run", "--resume", str(out), "--quiet")
         started = True
@@ -65,8 +74,9 @@ def test_sigkill_and_resume_equals_uninterrupted(tmp_path):
         if kills < 3:
             time.sleep(rng.uniform(1.5, 5.0))
             if proc.poll() is None:
-                proc.send_signal(signal.SIGKILL)
-                proc.wait()
+                proc.send_signal(sig)
+                rc = proc.wait()
+                assert rc == (130 if sig == signal.SIGTERM else -9), proc.stderr.read().decode()
                 kills += 1
                 if out.exists() and (out / "particles.pvd").exists():
                     _files_readable(out)

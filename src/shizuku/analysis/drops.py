@@ -503,7 +503,7 @@ def _sessile_plot(path, series, profiles):
     a2.set_aspect("equal")
     a2.set_xlabel("x - x_centre [mm]")
     a2.set_ylabel("z above the wall [mm]")
-    a2.legend(fontsize=7, loc="upper right")
+    a2.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     fig.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(fig)

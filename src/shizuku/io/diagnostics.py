@@ -11,7 +11,7 @@ from .atomic import write_text
 
 SPEC_COLUMNS = ["time", "dt", "iterations", "density_error_max", "kinetic_energy",
                 "momentum_x", "momentum_y", "momentum_z", "n_liquid", "n_solid"]
-EXTRA_COLUMNS = (["step", "iterations_mean", "iterations_max", "nonconverged_steps", "dt_limit"]
+EXTRA_COLUMNS = (["step", "iterations_mean", "iterations_max", "nonconverged_steps", "retries", "dt_limit"]
                  + [f"dt_{k}" for k in REPORTED] + ["velocity_max", "pressure_max", "mass", "n_wall", "wall_time"])
 
 
@@ -28,13 +28,14 @@ class Diagnostics:
                 self.columns.append(k)
         self.rows.append(row)
 
-    def write(self) -> None:
+    def write(self) -> int:
+        """The whole table as the file (atomically); returns its size [bytes]."""
         buf = io.StringIO()
         w = csv.DictWriter(buf, fieldnames=self.columns, extrasaction="ignore", lineterminator="\n")
         w.writeheader()
         for r in self.rows:
             w.writerow({k: (f"{v:.10g}" if isinstance(v, float) else v) for k, v in r.items()})
-        write_text(self.path, buf.getvalue())
+        return write_text(self.path, buf.getvalue())
 
     def load_until(self, time: float) -> None:
         """Resume: keep the rows written up to the checkpoint's time."""

@@ -44,14 +44,15 @@ def vtu_text(points: np.ndarray, point_data: dict[str, np.ndarray]) -> str:
     )
 
 
-def write_vtu(path: Path, points: np.ndarray, point_data: dict[str, np.ndarray]) -> None:
-    write_text(path, vtu_text(points, point_data))
+def write_vtu(path: Path, points: np.ndarray, point_data: dict[str, np.ndarray]) -> int:
+    """A VTU file of the points and their arrays; returns its size [bytes]."""
+    return write_text(path, vtu_text(points, point_data))
 
 
-def write_pvd(path: Path, entries: list[tuple[float, str]]) -> None:
-    """entries: (time [s], file path relative to the .pvd)."""
+def write_pvd(path: Path, entries: list[tuple[float, str]]) -> int:
+    """entries: (time [s], file path relative to the .pvd); returns the file's size [bytes]."""
     rows = "\n".join(f'  <DataSet timestep="{t:.9g}" group="" part="0" file={quoteattr(f)}/>' for t, f in entries)
-    write_text(path, '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">\n'
+    return write_text(path, '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">\n'
                      f'<Collection>\n{rows}\n</Collection>\n</VTKFile>\n')
 
 
