@@ -22,6 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from .errors import CaseError
 from . import analysis as _analysis
+from . import mesh as _mesh
 from .physics import heat as _heat
 from .physics import pressure_correction as _correction
 from .physics import shifting as _shifting
@@ -220,7 +221,35 @@ class SphereBody(_Section):
                             "relative to the centre (U: the speed at the poles), to start a shape oscillation")
 
 
-Body = Annotated[Union[BoxBody, SphereBody], Field(discriminator="shape")]
+def _as_value_error(fn, *args):
+    """fn(*args), its CaseError (a mesh file's) as the ValueError that validation reports."""
+    try:
+        return fn(*args)
+    except CaseError as exc:
+        raise ValueError(str(exc).rstrip(".")) from None
+
+
+class _MeshPlacement(_Section):
+    """The keys that place a mesh file in the case (mesh.py)."""
+
+    file: str = _f(..., "-", "closed triangle mesh, .stl, .obj or .ply; a relative path is taken from the case "
+                   "file's folder (needs the mesh extra: pip install 'shizuku[mesh]')")
+    scale: float = _f(1.0, "-", "factor on the file's coordinates, applied first (1e-3 for a file in millimetres)",
+                      gt=0.0)
+    rotate_deg: Vec3 = _f((0.0, 0.0, 0.0), "deg", "rotations about the x, y and z axes through the origin, in that "
+                          "order, after scaling")
+    translate: Vec3 = _f((0.0, 0.0, 0.0), "m", "translation, applied last")
+
+
+class MeshBody(_MeshPlacement):
+    shape: Literal["mesh"] = "mesh"
+    velocity: Vec3 = _f((0.0, 0.0, 0.0), "m/s", "initial velocity")
+    tag: int = _f(0, "-", "integer written to the Tag point array")
+    temperature_C: float | None = _f(None, "degC", "initial temperature of this body; unset = fluid.temperature_C")
+    phase: Literal["liquid", "solid"] = _f("liquid", "-", "initial phase (see the box body)")
+
+
+Body = Annotated[Union[BoxBody, SphereBody, MeshBody], Field(discriminator="shape")]
 
 
 def tilt_matrix(deg: float) -> np.ndarray:
@@ -297,7 +326,19 @@ class PlaneWall(_Section):
     specific_heat: float | None = _f(None, "J/(kg K)", "specific heat of the wall particles; unset = the liquid's", gt=0.0)
 
 
-Wall = Annotated[Union[BoxWall, PlaneWall], Field(discriminator="shape")]
+class MeshWall(_MeshPlacement):
+    shape: Literal["mesh"] = "mesh"
+    liquid_side: Literal["outside", "inside"] = _f(
+        "outside", "-", "where the liquid is: 'outside' the mesh (an object or substrate: the wall layers fill its "
+        "skin) or 'inside' it (a container or mould: the layers surround it)")
+    temperature_C: float = _f(20.0, "degC", "wall temperature (held fixed when thermal = 'fixed')")
+    thermal: Literal["fixed", "adiabatic"] = _f("fixed", "-", "'fixed': the wall is a heat reservoir at temperature_C; "
+                                               "'adiabatic': it exchanges no heat")
+    conductivity: float | None = _f(None, "W/(m K)", "thermal conductivity of the wall particles; unset = the liquid's", gt=0.0)
+    specific_heat: float | None = _f(None, "J/(kg K)", "specific heat of the wall particles; unset = the liquid's", gt=0.0)
+
+
+Wall = Annotated[Union[BoxWall, PlaneWall, MeshWall], Field(discriminator="shape")]
 
 
 class RelaxationSection(_Section):
@@ -354,7 +395,14 @@ class Config(_Section):
     @model_validator(mode="after")
     def _consistency(self):
         dx = self.numerics.dx
+        domain = (self.domain.lo, self.domain.hi) if self.domain.lo is not None else None
+        for i, w in enumerate(self.wall):
+            if isinstance(w, MeshWall):
+                _as_value_error(_mesh.check_units, w, f"wall[{i}].file", dx, domain)
         for i, b in enumerate(self.body):
+            if isinstance(b, MeshBody):
+                _as_value_error(_mesh.check_units, b, f"body[{i}].file", dx, domain)
+                continue
             size = b.radius * 2 if isinstance(b, SphereBody) else min(h - l for l, h in zip(b.lo, b.hi))
             if isinstance(b, BoxBody) and any(h <= l for l, h in zip(b.lo, b.hi)):
                 raise ValueError(f"body[{i}]: hi must exceed lo on every axis")
@@ -382,7 +430,7 @@ class Config(_Section):
             raise ValueError("time.dt_min must be below time.dt_max")
         if d.lo is not None and d.hi is not None:
             for i, b in enumerate(self.body):
-                blo, bhi = sphere_extent(b) if isinstance(b, SphereBody) else box_extent(b)
+                blo, bhi = self._body_extent(b)
                 for ax in range(3):
                     if not d.periodic[ax] and (blo[ax] < d.lo[ax] - 1e-12 or bhi[ax] > d.hi[ax] + 1e-12):
                         raise ValueError(f"body[{i}] reaches outside the domain on the {'xyz'[ax]} axis "
@@ -402,12 +450,20 @@ class Config(_Section):
         dx = self.numerics.dx
         layers = self.wall_layers
         n = 0.0
-        for b in self.body:
-            vol = (4.0 / 3.0 * math.pi * b.radius ** 3 if isinstance(b, SphereBody)
-                   else float(np.prod(np.asarray(b.hi) - np.asarray(b.lo))))
+        for i, b in enumerate(self.body):
+            if isinstance(b, MeshBody):
+                lo, hi = _as_value_error(_mesh.extent, b, f"body[{i}].file")
+                vol = float(np.prod(hi - lo))
+            else:
+                vol = (4.0 / 3.0 * math.pi * b.radius ** 3 if isinstance(b, SphereBody)
+                       else float(np.prod(np.asarray(b.hi) - np.asarray(b.lo))))
             n += vol / dx ** 3
-        for w in self.wall:
-            if isinstance(w, BoxWall):
+        for i, w in enumerate(self.wall):
+            if isinstance(w, MeshWall):
+                lo, hi = _as_value_error(_mesh.extent, w, f"wall[{i}].file")
+                size = hi - lo + 2 * layers * dx
+                n += float(np.prod(size) - np.prod(np.maximum(hi - lo - 2 * layers * dx, 0.0))) / dx ** 3
+            elif isinstance(w, BoxWall):
                 size = np.asarray(w.hi) - np.asarray(w.lo) + 2 * layers * dx
                 n += float(np.prod(size) - np.prod(np.asarray(w.hi) - np.asarray(w.lo))) / dx ** 3
             else:
@@ -416,6 +472,8 @@ class Config(_Section):
 
     @staticmethod
     def _body_extent(b):
+        if isinstance(b, MeshBody):
+            return _as_value_error(_mesh.extent, b, "body.file")
         return sphere_extent(b) if isinstance(b, SphereBody) else box_extent(b)
 
     # derived quantities -------------------------------------------------------------
@@ -603,7 +661,20 @@ def load_case(case: str | Path, overrides: list[str] | dict | None = None) -> Co
     except OSError as err:
         raise CaseError(f"case file {str(path)!r} cannot be read: {err.strerror}.") from None
     tree = apply_overrides(tree, overrides, str(path))
+    _resolve_mesh_files(tree, path.parent)
     return config_from_tree(tree, str(path), override_keys(overrides))
+
+
+def _resolve_mesh_files(tree: dict, folder: Path) -> None:
+    """A mesh ``file`` given relative to the case file becomes an absolute path (so a run's
+    config.toml, written elsewhere, still finds it)."""
+    for section in ("body", "wall"):
+        entries = tree.get(section)
+        if not isinstance(entries, list):
+            continue
+        for e in entries:
+            if isinstance(e, dict) and isinstance(e.get("file"), str) and not Path(e["file"]).is_absolute():
+                e["file"] = str((folder / e["file"]).resolve())
 
 
 def override_keys(overrides: list[str] | dict | None) -> tuple[str, ...]:
@@ -678,7 +749,9 @@ def reference_markdown() -> str:
                 ("phase_change", PhaseChangeSection), ("domain", DomainSection), ("relaxation", RelaxationSection),
                 ("output", OutputSection),
                 ("[body] shape = \"box\"", BoxBody), ("[body] shape = \"sphere\"", SphereBody),
-                ("[wall] shape = \"box\"", BoxWall), ("[wall] shape = \"plane\"", PlaneWall)]
+                ("[body] shape = \"mesh\"", MeshBody),
+                ("[wall] shape = \"box\"", BoxWall), ("[wall] shape = \"plane\"", PlaneWall),
+                ("[wall] shape = \"mesh\"", MeshWall)]
     for title, model in sections:
         out += [f"## [{title}]", "", "| key | default | unit | meaning |", "|---|---|---|---|"]
         for name, f in model.model_fields.items():

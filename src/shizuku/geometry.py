@@ -297,10 +297,23 @@ WALL_BUILDERS = {"box": BoxContainer, "plane": InclinedPlane}
 
 
 def build_walls(cfg: C.Config) -> list:
-    return [WALL_BUILDERS[w.shape](w, cfg.numerics.dx, cfg.wall_layers) for w in cfg.wall]
+    """The walls of a case (mesh walls from their files, mesh.py)."""
+    walls = []
+    for i, w in enumerate(cfg.wall):
+        if w.shape == "mesh":
+            from .mesh import MeshWall
+
+            walls.append(MeshWall(w, cfg.numerics.dx, cfg.wall_layers, f"wall[{i}].file"))
+        else:
+            walls.append(WALL_BUILDERS[w.shape](w, cfg.numerics.dx, cfg.wall_layers))
+    return walls
 
 
-def body_points(b, dx: float) -> np.ndarray:
+def body_points(b, dx: float, key: str = "body.file") -> np.ndarray:
+    if isinstance(b, C.MeshBody):
+        from .mesh import body_points as mesh_points
+
+        return mesh_points(b, dx, key)
     if isinstance(b, C.SphereBody):
         pts = lattice_sphere(b.center, b.radius, dx)
         if b.z_min is not None:
@@ -352,7 +365,7 @@ def build_state(cfg: C.Config, walls: list) -> ParticleState:
     m = rho0 * dx ** 3
     parts = []
     for i, b in enumerate(cfg.body):
-        pts = body_points(b, dx)
+        pts = body_points(b, dx, f"body[{i}].file")
         if pts.shape[0] == 0:
             raise CaseError(f"body[{i}] holds no particle at numerics.dx = {dx:g} m.")
         ph = SOLID if b.phase == "solid" else LIQUID
