@@ -36,6 +36,8 @@ PICTURES = {
     "conduction-slab": ("Temperature", 50.0, "the bar cooling from its cold face"),
     "stefan": ("Temperature", 400.0, "the bar at 400 s, cooled from its 10 degC wall (left)"),
     "heat-energy": ("Temperature", 500.0, "the insulated box: frozen, warm and hot liquid exchanging heat"),
+    "drop-on-dome": ("Velocity", 0.004, "4 ms in: the drop spreading over the dome (grey: the wall particles "
+                     "made from dome.stl)"),
 }
 LONG = {"droplet-collision", "film-solidification"}
 KEPT = {"droplet-collision": "../images/collision_c_t0.42.png", "film-solidification": "../images/film_c_t0.2.png"}
