@@ -18,10 +18,11 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Union, get_args
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from .errors import CaseError
 from . import analysis as _analysis
+from . import inflow as _inflow
 from . import mesh as _mesh
 from .physics import heat as _heat
 from .physics import pressure_correction as _correction
@@ -341,6 +342,47 @@ class MeshWall(_MeshPlacement):
 Wall = Annotated[Union[BoxWall, PlaneWall, MeshWall], Field(discriminator="shape")]
 
 
+class Inlet(_Section):
+    shape: Literal["disc", "rectangle"] = _f("disc", "-", "the opening: a 'disc' of `radius` or a 'rectangle' of `size`")
+    center: Vec3 = _f(..., "m", "centre of the opening: the plane where the liquid enters the run")
+    normal: Vec3 = _f(..., "-", "direction of the inflow (normalised here); the held buffer of particles lies behind "
+                      "the opening, against it")
+    radius: float | None = _f(None, "m", "radius of a disc opening", gt=0.0)
+    size: tuple[float, float] | None = _f(None, "m", "sides of a rectangle opening along u and w: u = z x normal "
+                                          "(x x normal where the normal is along z), normalised, and w = normal x u")
+    speed: float = _f(..., "m/s", "inflow speed U along the normal; the mass flow is rho U A", gt=0.0)
+    temperature_C: float | None = _f(None, "degC", "temperature of the inflowing liquid; unset = fluid.temperature_C")
+    start_time: float = _f(0.0, "s", "time the inflow starts (before it the buffer is held at rest)", ge=0.0)
+    stop_time: float | None = _f(None, "s", "time the inflow stops and its buffer is removed; unset = never", gt=0.0)
+    buffer_layers: int = _f(0, "-", "layers of held particles behind the opening (they give the liquid in front of "
+                            "it a full kernel support); 0 = enough to fill 2h", ge=0)
+    tag: int = _f(0, "-", "integer written to the Tag point array of the particles it brings")
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.shape == "disc" and (self.radius is None or self.size is not None):
+            raise ValueError("a disc inlet needs `radius` (and no `size`)")
+        if self.shape == "rectangle" and (self.size is None or self.radius is not None or min(self.size) <= 0):
+            raise ValueError("a rectangle inlet needs `size` = [a, b] > 0 (and no `radius`)")
+        if float(np.linalg.norm(self.normal)) == 0.0:
+            raise ValueError("the inlet's normal is the zero vector")
+        if self.stop_time is not None and self.stop_time <= self.start_time:
+            raise ValueError("stop_time must be after start_time")
+        return self
+
+
+class Outlet(_Section):
+    shape: Literal["box"] = "box"
+    lo: Vec3 = _f(..., "m", "lower corner of the region that removes the liquid entering it")
+    hi: Vec3 = _f(..., "m", "upper corner of that region")
+
+    @model_validator(mode="after")
+    def _check(self):
+        if any(h <= l for l, h in zip(self.lo, self.hi)):
+            raise ValueError("hi must exceed lo on every axis")
+        return self
+
+
 class RelaxationSection(_Section):
     time: float = _f(0.0, "s", "damped relaxation before t = 0: the particles settle under every force of the case "
                      "(velocities zeroed after each step) for this long, count unchanged; then the bodies get their "
@@ -384,13 +426,14 @@ class Config(_Section):
     output: OutputSection = OutputSection()
     body: list[Body] = _f([], "-", "liquid bodies ([[body]] tables)", validate_default=True)
     wall: list[Wall] = _f([], "-", "wall bodies ([[wall]] tables)")
+    inlet: list[Inlet] = _f([], "-", "openings that bring liquid in ([[inlet]] tables)")
+    outlet: list[Outlet] = _f([], "-", "regions that take liquid out ([[outlet]] tables)")
 
-    @field_validator("body")
-    @classmethod
-    def _need_body(cls, v):
-        if not v:
-            raise ValueError("a case needs at least one [[body]] of liquid")
-        return v
+    @model_validator(mode="after")
+    def _need_liquid(self):
+        if not self.body and not self.inlet:
+            raise ValueError("body: a case needs at least one [[body]] of liquid or an [[inlet]]")
+        return self
 
     @model_validator(mode="after")
     def _consistency(self):
@@ -435,10 +478,27 @@ class Config(_Section):
                     if not d.periodic[ax] and (blo[ax] < d.lo[ax] - 1e-12 or bhi[ax] > d.hi[ax] + 1e-12):
                         raise ValueError(f"body[{i}] reaches outside the domain on the {'xyz'[ax]} axis "
                                          f"([{blo[ax]:g}, {bhi[ax]:g}] m against domain [{d.lo[ax]:g}, {d.hi[ax]:g}] m)")
+        inlets = []
+        if self.inlet and self.relaxation.time > 0:
+            raise ValueError("relaxation.time > 0 with an [[inlet]]: the settling before t = 0 would move the "
+                             "inlet's held buffer; relax a case without inlets")
+        for i, sec in enumerate(self.inlet):
+            if d.lo is None:
+                raise ValueError(f"inlet[{i}] needs domain.lo and domain.hi (the liquid it brings must stay in a "
+                                 "domain given beforehand)")
+            ilo, ihi = _inflow.Inlet.from_section(sec, dx, self.h, self.fluid.temperature_C).buffer_extent()
+            for ax in range(3):
+                if not d.periodic[ax] and (ilo[ax] < d.lo[ax] - 1e-12 or ihi[ax] > d.hi[ax] + 1e-12):
+                    raise ValueError(f"inlet[{i}]'s buffer (the held layers behind the opening) reaches outside the "
+                                     f"domain on the {'xyz'[ax]} axis ([{ilo[ax]:g}, {ihi[ax]:g}] m against domain "
+                                     f"[{d.lo[ax]:g}, {d.hi[ax]:g}] m)")
+            inlets.append((ilo, ihi))
         for i, w in enumerate(self.wall):
-            if isinstance(w, BoxWall) and not any(_overlaps(self._body_extent(b), (w.lo, w.hi), w) for b in self.body):
+            if isinstance(w, BoxWall) and not any(_overlaps(e, (w.lo, w.hi), w)
+                                                  for e in [self._body_extent(b) for b in self.body] + inlets):
                 raise ValueError(f"wall[{i}] (a box from {list(w.lo)} to {list(w.hi)} m) holds none of the liquid "
-                                 "bodies: a box wall is a container, and its inside must overlap a [[body]]")
+                                 "bodies: a box wall is a container, and its inside must overlap a [[body]] or "
+                                 "an [[inlet]]")
         n_est = self.estimated_particles()
         if n_est > self.numerics.max_particles:
             raise ValueError(f"about {n_est:.3g} particles at numerics.dx = {dx:g} m, more than numerics.max_particles = "
@@ -458,6 +518,9 @@ class Config(_Section):
                 vol = (4.0 / 3.0 * math.pi * b.radius ** 3 if isinstance(b, SphereBody)
                        else float(np.prod(np.asarray(b.hi) - np.asarray(b.lo))))
             n += vol / dx ** 3
+        for sec in self.inlet:
+            n += float(_inflow.Inlet.from_section(sec, dx, self.h, 0.0).layers * (
+                math.pi * sec.radius ** 2 if sec.shape == "disc" else sec.size[0] * sec.size[1]) / dx ** 2)
         for i, w in enumerate(self.wall):
             if isinstance(w, MeshWall):
                 lo, hi = _as_value_error(_mesh.extent, w, f"wall[{i}].file")
@@ -734,6 +797,10 @@ def describe(cfg: Config) -> str:
         emit(b, f"[[body]]  # {i}")
     for i, w in enumerate(cfg.wall):
         emit(w, f"[[wall]]  # {i}")
+    for i, o in enumerate(cfg.inlet):
+        emit(o, f"[[inlet]]  # {i}")
+    for i, o in enumerate(cfg.outlet):
+        emit(o, f"[[outlet]]  # {i}")
     lines.append(f"# derived: h = {cfg.h:.6g} m, kernel support 2h = {2 * cfg.h:.6g} m, wall layers = {cfg.wall_layers}")
     return "\n".join(lines)
 
@@ -751,11 +818,11 @@ def reference_markdown() -> str:
                 ("[body] shape = \"box\"", BoxBody), ("[body] shape = \"sphere\"", SphereBody),
                 ("[body] shape = \"mesh\"", MeshBody),
                 ("[wall] shape = \"box\"", BoxWall), ("[wall] shape = \"plane\"", PlaneWall),
-                ("[wall] shape = \"mesh\"", MeshWall)]
+                ("[wall] shape = \"mesh\"", MeshWall), ("[inlet]", Inlet), ("[outlet] shape = \"box\"", Outlet)]
     for title, model in sections:
         out += [f"## [{title}]", "", "| key | default | unit | meaning |", "|---|---|---|---|"]
         for name, f in model.model_fields.items():
-            if name == "shape":
+            if name == "shape" and model is not Inlet:
                 continue
             unit = (f.json_schema_extra or {}).get("unit", "-") if isinstance(f.json_schema_extra, dict) else "-"
             default = "required" if f.is_required() else repr(f.default)

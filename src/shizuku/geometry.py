@@ -14,6 +14,7 @@ import numpy as np
 from numba import njit
 
 from . import config as C
+from . import inflow
 from .errors import CaseError
 from .physics import phase_change
 from .state import LIQUID, SOLID, WALL, ParticleState
@@ -379,6 +380,8 @@ def build_state(cfg: C.Config, walls: list) -> ParticleState:
         if isinstance(b, C.SphereBody) and b.mode2_speed != 0.0 and ph == LIQUID:
             blk.v += mode2_velocity(pts, b.center, b.radius, b.mode2_speed)
         parts.append(blk)
+    for inlet in inflow.make(cfg):
+        parts.append(inlet_block(cfg, inlet, inflow.initial_layers(inlet), 0.0))
     liquid = np.concatenate([p.x for p in parts])
     for i, (w, spec) in enumerate(zip(walls, cfg.wall)):
         inside = w.inside(liquid, 0.0)
@@ -397,6 +400,19 @@ def build_state(cfg: C.Config, walls: list) -> ParticleState:
     _drop_duplicate_walls(s, dx)
     s.id = np.arange(s.n, dtype=np.int64)
     return s
+
+
+def inlet_block(cfg: C.Config, inlet: inflow.Inlet, layers: list, t: float) -> ParticleState:
+    """The liquid particles of an inlet's buffer layers ``layers`` ((j, (N, 3) positions) pairs,
+    inflow.initial_layers / due_layers) at time ``t``: the lattice mass rho0 dx^3, the inflow's
+    velocity, temperature and tag; ids are given by the caller."""
+    dx, rho0 = cfg.numerics.dx, cfg.fluid.density
+    pts = np.concatenate([x for _, x in layers])
+    k, cp = material(cfg, LIQUID)
+    blk = ParticleState.block(pts, {"phase": LIQUID, "m": rho0 * dx ** 3, "rho": rho0, "mu": cfg.fluid.viscosity,
+                                    "T": inlet.T, "tag": inlet.tag, "k": k, "cp": cp}, v=inlet.velocity(t))
+    blk.enthalpy = initial_enthalpy(cfg, blk.T, blk.phase, blk.cp)
+    return blk
 
 
 def _drop_duplicate_walls(s: ParticleState, dx: float) -> None:

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from . import analysis, geometry, neighbors, timestep
+from .openings import Openings
 from .config import Config, config_to_toml, load_case
 from .errors import CaseError, OutputError, SimulationError
 from .io.atomic import write_text
@@ -170,6 +171,7 @@ class Simulation:
         self.log = log or (lambda msg: None)
         self.par = make_params(cfg)
         self.walls = geometry.build_walls(cfg)
+        self.openings = Openings(cfg)   # [[inlet]], [[outlet]]
         self.t = 0.0
         self.step = 0
         self.next_output = 0.0
@@ -205,7 +207,8 @@ class Simulation:
         self.state = s
         self._set_domain()
         self._make_terms()
-        self.mass0 = float(s.m[s.phase != WALL].sum())
+        self.openings.start(self.stats, s.n)
+        self.mass0 = self.openings.free_mass(s, self.stats)
         self.rebuild()
         if self.heat is not None:
             self.heat.update_phases(s)
@@ -377,6 +380,22 @@ class Simulation:
         self.stats.removed += int(which.size)
         self.rebuild()
 
+    def _open(self, held: list, x_before: np.ndarray, t0: float) -> None:
+        """After an accepted step: the inlets' buffers moved on, new layers appended, the closed
+        buffers and the liquid inside an outlet removed (openings.py); the lists built again where
+        the particles changed."""
+        remove, block = self.openings.after_step(self.state, held, x_before, t0, self.t, self.stats, self._interval)
+        if remove is None and block is None:
+            return
+        s = self.state
+        if remove is not None:
+            s.keep(~remove)
+        if block is not None:
+            grown = ParticleState.concatenate([s, block])
+            for name, a in grown.arrays().items():
+                setattr(s, name, a)
+        self.rebuild()
+
     def _guard(self, s: ParticleState) -> int:
         # s: the active head (_advance); only the liquid with a wall in its list can have entered
         # a wall (walls.liquid_next_to_walls, found at each rebuild; the phase may have changed since)
@@ -428,6 +447,7 @@ class Simulation:
         # the step changes the active head only (the far walls behind it have no neighbours)
         na = self.n_active
         backup = {k: getattr(s, k)[:na].copy() for k in changed}
+        held = self.openings.held(self._head(), self.stats) if self.openings else None
         self.dt_tried = dt
         info = self._advance(dt, heat=True)
         st = self.stats
@@ -447,6 +467,8 @@ class Simulation:
         self.dt_last = dt
         st.add_step(info)
         self._interval.add_step(info)
+        if held is not None:
+            self._open(held, backup["x"], self.t - dt)
         if not info.converged and st.consecutive_nonconverged == 1:
             self.log(f"warning: position correction did not reach {self.par.solver.tol:g} within "
                      f"{self.par.solver.max_iter} sweeps at t = {self.t:.6g} s (error {info.density_error:.3g})")
@@ -528,6 +550,7 @@ class Simulation:
             "pressure_max": float(s.p[liq].max()) if liq.any() else 0.0,
             "mass": float(s.m[s.phase != WALL].sum()), "wall_time": self.stats.wall_time,
             **self._thermal_row(),
+            **(self.openings.row(self.t, self.stats, self._interval) if self.openings else {}),
             **analysis.monitor(self.cfg, s),
             "viscous_dissipation": self.stats.viscous_dissipation,
         }
@@ -578,7 +601,7 @@ class Simulation:
             self._snapshot = ({k: a.copy() for k, a in self.state.arrays().items()}, self._meta())
 
     def _reset_interval(self) -> None:
-        self._interval = IntervalStats()
+        self._interval = IntervalStats(start=self.t)
 
     def _meta(self) -> dict:
         """The loop's counters, as a checkpoint holds them."""
@@ -646,14 +669,15 @@ class Simulation:
         s = self.state
         st = self.stats
         liq = s.phase == LIQUID
-        mass = float(s.m[s.phase != WALL].sum())
+        mass = self.openings.free_mass(s, st)
         out = {
             "case": self.cfg.case.name, "status": status, "reason": reason, "time": self.t, "steps": self.step,
             "n_particles": int(s.n), "n_liquid": int(liq.sum()), "n_solid": int((s.phase == SOLID).sum()),
             "n_wall": int((s.phase == WALL).sum()),
             "iterations_mean": st.sweeps_total / st.steps_total if st.steps_total else 0.0,
             "density_error_max": st.density_error_max, "nonconverged_steps": st.nonconverged_total,
-            "mass_change": (mass - self.mass0) / self.mass0, "wall_time_s": st.wall_time,
+            "mass_change": ((mass - self.mass0 - st.inlet_mass + st.outlet_mass) / (self.mass0 + st.inlet_mass)
+                            if self.mass0 + st.inlet_mass > 0 else 0.0), "wall_time_s": st.wall_time,
             "wall_guard_corrections": int(st.wall_guard_corrections), "particles_removed": int(st.removed),
             "retries": int(st.retries),
             "particle_steps_per_s": (st.steps_total * int((s.phase != WALL).sum()) / st.wall_time)
@@ -665,6 +689,8 @@ class Simulation:
             out.update({"solid_fraction": row["solid_fraction"], "total_enthalpy": row["total_enthalpy"],
                         "total_enthalpy_initial": e0,
                         "enthalpy_change": (row["total_enthalpy"] - e0) / abs(e0) if e0 else math.nan})
+        if self.openings:
+            out.update(self.openings.summary(self.t, st))
         out.update(analysis.analyse(self.cfg, s, self.t, _diag_columns(self), self.initial))
         return out
 

@@ -8,7 +8,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
@@ -29,6 +29,12 @@ class RunStats:
     wall_guard_corrections: int = 0      # particles the wall guard pushed out of walls
     viscous_dissipation: float = 0.0     # kinetic energy the viscous term has taken from the liquid [J]
     retries: int = 0                     # failed steps taken again with a smaller dt (time.retries)
+    inlet_layers: list = field(default_factory=list)   # layers each inlet has made (openings.py)
+    inlet_closed: list = field(default_factory=list)   # whether each inlet has stopped and dropped its buffer
+    inlet_mass: float = 0.0              # liquid the inlets have released into the run [kg]
+    outlet_mass: float = 0.0             # liquid the outlets have taken out [kg]
+    outlet_particles: int = 0
+    next_id: int = 0                     # the id of the next particle an inlet makes
 
     def add_step(self, info) -> None:
         """Count one step's step.StepInfo."""
@@ -61,6 +67,8 @@ class IntervalStats:
     err_max: float = 0.0
     nonconv: int = 0
     retries: int = 0
+    start: float = 0.0          # simulated time the interval began [s]
+    inlet_mass: float = 0.0     # liquid released by the inlets in it [kg]
 
     def add_step(self, info) -> None:
         self.sweeps += info.sweeps
