@@ -36,6 +36,8 @@ PICTURES = {
     "conduction-slab": ("Temperature", 50.0, "the bar cooling from its cold face"),
     "stefan": ("Temperature", 400.0, "the bar at 400 s, cooled from its 10 degC wall (left)"),
     "heat-energy": ("Temperature", 500.0, "the insulated box: frozen, warm and hot liquid exchanging heat"),
+    "nozzle-bead": ("Temperature", 0.08, "the bead at 0.08 s: frozen from the 20 degC plate up (blue), liquid "
+                    "under the 300 degC nozzle"),
     "drop-on-dome": ("Velocity", 0.004, "4 ms in: the drop spreading over the dome (grey: the wall particles "
                      "made from dome.stl)"),
 }

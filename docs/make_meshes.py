@@ -5,6 +5,10 @@
 dome.stl: a spherical cap of radius 3 mm and height 1 mm, its top at the origin, closed by a flat
 base at z = -1 mm (drop-on-dome).  Built from rings of vertices in numpy and written with trimesh
 (the mesh extra), which also checks that it is closed.
+
+nozzle.stl: a tube 1 mm long, bore radius 0.35 mm, outer radius 0.65 mm, its axis along z through
+the origin, centred on z = 0 (nozzle-bead: the inlet's buffer runs inside its bore).  trimesh's
+``creation.annulus``.
 """
 
 from __future__ import annotations
@@ -48,6 +52,10 @@ def main() -> None:
     assert m.is_watertight and m.volume > 0, "the dome is not a closed, outward-facing surface"
     m.export(CASES / "dome.stl")
     print(CASES / "dome.stl", len(m.faces), "triangles, volume", round(m.volume, 4), "mm^3")
+    tube = trimesh.creation.annulus(r_min=0.35, r_max=0.65, height=1.0, sections=64)
+    assert tube.is_watertight and tube.volume > 0, "the nozzle is not a closed, outward-facing surface"
+    tube.export(CASES / "nozzle.stl")
+    print(CASES / "nozzle.stl", len(tube.faces), "triangles, volume", round(tube.volume, 4), "mm^3")
 
 
 if __name__ == "__main__":

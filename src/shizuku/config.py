@@ -353,7 +353,8 @@ class Inlet(_Section):
     speed: float = _f(..., "m/s", "inflow speed U along the normal; the mass flow is rho U A", gt=0.0)
     temperature_C: float | None = _f(None, "degC", "temperature of the inflowing liquid; unset = fluid.temperature_C")
     start_time: float = _f(0.0, "s", "time the inflow starts (before it the buffer is held at rest)", ge=0.0)
-    stop_time: float | None = _f(None, "s", "time the inflow stops and its buffer is removed; unset = never", gt=0.0)
+    stop_time: float | None = _f(None, "s", "time the inflow stops: its buffer stays, held at rest (a closed valve); "
+                                 "unset = never", gt=0.0)
     buffer_layers: int = _f(0, "-", "layers of held particles behind the opening (they give the liquid in front of "
                             "it a full kernel support); 0 = enough to fill 2h", ge=0)
     tag: int = _f(0, "-", "integer written to the Tag point array of the particles it brings")

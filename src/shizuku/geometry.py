@@ -412,6 +412,7 @@ def inlet_block(cfg: C.Config, inlet: inflow.Inlet, layers: list, t: float) -> P
     blk = ParticleState.block(pts, {"phase": LIQUID, "m": rho0 * dx ** 3, "rho": rho0, "mu": cfg.fluid.viscosity,
                                     "T": inlet.T, "tag": inlet.tag, "k": k, "cp": cp}, v=inlet.velocity(t))
     blk.enthalpy = initial_enthalpy(cfg, blk.T, blk.phase, blk.cp)
+    blk.held[:] = inlet.index
     return blk
 
 

@@ -3,13 +3,16 @@
 An inlet is an opening, a disc or a rectangle, in a plane through ``center`` with the unit normal
 n (the direction of the inflow).  Behind it (axial distance d = (x - c).n < 0) lies a *buffer*:
 ``layers`` layers of liquid particles at the lattice spacing dx, each layer the same pattern of
-points over the opening, held kinematically: after every step a held particle is put where the
+points over the opening, held kinematically (their ``held`` array names the inlet): after every step a held particle is put where the
 inflow takes it, x = x_before + U n dt, with v = U n and the inlet's temperature (the inflow's
 velocity and temperature as Dirichlet conditions).  The buffer gives the liquid in front of the
 opening a full kernel support, as the inflow buffers of Vacondio et al. (2012) and Tafuni et al.
 (2018, DualSPHysics) do.  A held particle whose d reaches 0 is released into the run as ordinary
-liquid; a new layer is made at the back of the buffer each time the buffer has moved on by dx,
-so the pattern stays a lattice along n.
+liquid (held = -1).  Liquid that flows back into the buffer's space (behind the opening, over it)
+is carried out again with the buffer, flagged held = -2 - k so that it is not counted as inflow
+a second time: the buffer is a moving piston, not a sieve; a new layer is made at the back of the buffer each time the buffer has moved on by dx,
+so the pattern stays a lattice along n.  After ``stop_time`` the buffer stays where it is, held at
+rest: a closed valve.
 
 Layer j of an inlet sits at d_j(t) = -(j + 1/2) dx + U tau(t), tau = min(max(t, start), stop) -
 start, from the start of the run; it crosses the opening at U tau = (j + 1/2) dx.  The liquid
@@ -80,24 +83,24 @@ class Inlet:
     dx: float              # [m]
     T: float               # inflow temperature [degC]
     tag: int
-    reach: float           # lateral half-extent used to find held particles [m]
+    index: int             # its place in cfg.inlet (the particles' ``held`` value)
     disc: bool
 
     @classmethod
-    def from_section(cls, sec, dx: float, h: float, fluid_T: float) -> "Inlet":
+    def from_section(cls, sec, dx: float, h: float, fluid_T: float, index: int = 0) -> "Inlet":
         n = np.asarray(sec.normal, float)
         n = n / np.linalg.norm(n)
         u, w = in_plane_axes(n)
         if sec.shape == "disc":
-            pattern, area, reach = disc_pattern(sec.radius, dx), math.pi * sec.radius ** 2, sec.radius
+            pattern, area = disc_pattern(sec.radius, dx), math.pi * sec.radius ** 2
         else:
             a, b = sec.size
-            pattern, area, reach = rectangle_pattern(a, b, dx), a * b, 0.5 * max(a, b)
+            pattern, area = rectangle_pattern(a, b, dx), a * b
         layers = sec.buffer_layers or int(math.ceil(2.0 * h / dx - 1e-9)) + 1
         return cls(np.asarray(sec.center, float), n, u, w, pattern, float(sec.speed), float(area),
                    float(sec.start_time), math.inf if sec.stop_time is None else float(sec.stop_time), layers,
-                   dx, fluid_T if sec.temperature_C is None else float(sec.temperature_C), int(sec.tag),
-                   float(reach), sec.shape == "disc")
+                   dx, fluid_T if sec.temperature_C is None else float(sec.temperature_C), int(sec.tag), index,
+                   sec.shape == "disc")
 
     # -- where the layers are --------------------------------------------------------------
     def tau(self, t: float) -> float:
@@ -128,20 +131,19 @@ class Inlet:
         """(3,) velocity of the held buffer at ``t``: U n while the inflow runs, else 0."""
         return self.speed * self.n if self.open_at(t) else np.zeros(3)
 
-    def held(self, x: np.ndarray, phase: np.ndarray) -> np.ndarray:
-        """Rows of the liquid particles in the buffer: behind the opening (-layers dx - dx/2 <= d < 0)
+    def behind(self, x: np.ndarray, phase: np.ndarray) -> np.ndarray:
+        """Rows of the liquid in the buffer's space: behind the opening (-(layers + 1/2) dx <= d < 0)
         and over it (laterally within its outline plus dx/2)."""
         r = x - self.c
         d = r @ self.n
-        near = (d < 0.0) & (d >= -(self.layers + 0.5) * self.dx) & (phase == LIQUID)
-        rows = np.flatnonzero(near)
+        rows = np.flatnonzero((d < 0.0) & (d >= -(self.layers + 0.5) * self.dx) & (phase == LIQUID))
         if rows.size == 0:
             return rows
         a, b = r[rows] @ self.u, r[rows] @ self.w
+        half = np.abs(self.pattern).max(axis=0) + 0.5 * self.dx
         if self.disc:
-            inside = a * a + b * b <= (self.reach + 0.5 * self.dx) ** 2
+            inside = a * a + b * b <= float(half.max()) ** 2
         else:
-            half = 0.5 * np.ptp(self.pattern, axis=0) + self.dx
             inside = (np.abs(a) <= half[0]) & (np.abs(b) <= half[1])
         return rows[inside]
 
@@ -153,7 +155,7 @@ class Inlet:
 
 def make(cfg) -> list[Inlet]:
     """The case's [[inlet]] tables as :class:`Inlet` records."""
-    return [Inlet.from_section(sec, cfg.numerics.dx, cfg.h, cfg.fluid.temperature_C) for sec in cfg.inlet]
+    return [Inlet.from_section(sec, cfg.numerics.dx, cfg.h, cfg.fluid.temperature_C, k) for k, sec in enumerate(cfg.inlet)]
 
 
 def initial_layers(inlet: Inlet) -> list[tuple[int, np.ndarray]]:

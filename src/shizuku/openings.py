@@ -10,10 +10,20 @@ released and taken out, the next particle id.
 
 from __future__ import annotations
 
+from fractions import Fraction
+
 import numpy as np
 
 from . import geometry, inflow
 from .state import LIQUID, WALL, ParticleState
+
+
+def exact_mass(m: np.ndarray) -> Fraction:
+    """The exact sum of the masses ``m`` [kg] as a fraction (each float is a dyadic rational; the
+    particles share a few distinct masses, so this is one product per distinct value): the mass
+    balance in ``mass_change`` is then exact, not rounded."""
+    values, counts = np.unique(m, return_counts=True)
+    return sum((Fraction(float(v)) * int(c) for v, c in zip(values, counts)), Fraction(0))
 
 
 class Openings:
@@ -36,26 +46,28 @@ class Openings:
     def start(self, stats, n: int) -> None:
         """The counters of a new run whose initial state has ``n`` particles (the buffers made)."""
         stats.inlet_layers = [i.layers for i in self.inlets]
-        stats.inlet_closed = [False] * len(self.inlets)
         stats.next_id = int(n)
 
     def held(self, s: ParticleState, stats) -> list[np.ndarray]:
-        """Rows of ``s`` each open inlet holds (its buffer), one array per inlet."""
-        return [i.held(s.x, s.phase) if not stats.inlet_closed[k] else np.zeros(0, np.int64)
-                for k, i in enumerate(self.inlets)]
+        """Rows of ``s`` each inlet holds, one array per inlet: its buffer (held = k) and the
+        liquid that has flowed back into the buffer's space, which is flagged held = -2 - k (carried
+        out again, not counted as inflow again)."""
+        out = []
+        for k, inlet in enumerate(self.inlets):
+            back = inlet.behind(s.x, s.phase)
+            back = back[s.held[back] == -1]
+            s.held[back] = -2 - k
+            out.append(np.flatnonzero((s.held == k) | (s.held == -2 - k)))
+        return out
 
-    def free_mass(self, s: ParticleState, stats) -> float:
-        """Mass of the liquid and solid [kg], the inlets' buffers left out."""
-        m = float(s.m[s.phase != WALL].sum())
-        for rows in self.held(s, stats):
-            m -= float(s.m[rows].sum())
-        return m
+    @staticmethod
+    def free_mass(s: ParticleState) -> Fraction:
+        """Mass of the liquid and solid [kg], exact, the inlets' buffers left out."""
+        return exact_mass(s.m[(s.phase != WALL) & (s.held < 0)])   # (held = -2 - k: liquid that is here)
 
-    def after_step(self, s: ParticleState, held: list, x_before: np.ndarray, t0: float, t1: float,
-                   stats, interval) -> tuple[np.ndarray | None, ParticleState | None]:
-        """Put the held particles where the inflow takes them from ``t0`` to ``t1``, count those
-        that cross their opening, and return (rows to remove or None, a block to append or None):
-        the buffers of inlets that close at ``t1``, the liquid inside an outlet, the new layers."""
+    def hold(self, s: ParticleState, held: list, x_before: np.ndarray, t0: float, t1: float) -> None:
+        """Put the held particles (rows ``held``, found before the step) where the inflow takes
+        them from ``t0`` to ``t1``, with its velocity and temperature; before the step's checks."""
         for k, (inlet, rows) in enumerate(zip(self.inlets, held)):
             if rows.size == 0:
                 continue
@@ -64,19 +76,28 @@ class Openings:
             s.phase[rows] = LIQUID
             for name, value in self._held_values[k].items():
                 getattr(s, name)[rows] = value
+
+    def after_step(self, s: ParticleState, t1: float, stats, interval) -> tuple[np.ndarray | None,
+                                                                                 ParticleState | None]:
+        """Once a step is accepted: release the held particles that have crossed their opening
+        (counted), and return (rows to remove or None, a block to append or None): the liquid
+        inside an outlet, the new layers (none after an inlet's stop_time: its buffer then stays,
+        held at rest, a closed valve)."""
+        for k, inlet in enumerate(self.inlets):
+            again = np.flatnonzero(s.held == -2 - k)
+            s.held[again[(s.x[again] - inlet.c) @ inlet.n >= 0.0]] = -1
+            rows = np.flatnonzero(s.held == k)
             crossed = rows[(s.x[rows] - inlet.c) @ inlet.n >= 0.0]
-            m = float(s.m[crossed].sum())
-            stats.inlet_mass += m
-            interval.inlet_mass += m
+            if crossed.size == 0:
+                continue
+            s.held[crossed] = -1
+            m = exact_mass(s.m[crossed])
+            stats.inlet_mass_exact = str(Fraction(stats.inlet_mass_exact) + m)
+            stats.inlet_mass = float(Fraction(stats.inlet_mass_exact))
+            interval.inlet_mass += float(m)
         remove = np.zeros(s.n, bool)
         blocks = []
         for k, inlet in enumerate(self.inlets):
-            if stats.inlet_closed[k]:
-                continue
-            if t1 >= inlet.stop:
-                remove[inlet.held(s.x, s.phase)] = True   # the inlet closes: its buffer goes
-                stats.inlet_closed[k] = True
-                continue
             due = inflow.due_layers(inlet, stats.inlet_layers[k], t1)
             if due:
                 blk = geometry.inlet_block(self.cfg, inlet, due, t1)
@@ -87,7 +108,8 @@ class Openings:
         out = inflow.in_outlets(self.outlets, s.x, s.phase)
         if out.size:
             remove[out] = True
-            stats.outlet_mass += float(s.m[out].sum())
+            stats.outlet_mass_exact = str(Fraction(stats.outlet_mass_exact) + exact_mass(s.m[out]))
+            stats.outlet_mass = float(Fraction(stats.outlet_mass_exact))
             stats.outlet_particles += int(out.size)
         return (remove if remove.any() else None), (ParticleState.concatenate(blocks) if blocks else None)
 

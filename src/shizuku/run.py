@@ -20,6 +20,7 @@ import math
 import signal
 import time as _time
 from dataclasses import asdict, dataclass
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -208,7 +209,8 @@ class Simulation:
         self._set_domain()
         self._make_terms()
         self.openings.start(self.stats, s.n)
-        self.mass0 = self.openings.free_mass(s, self.stats)
+        self.mass0_exact = Openings.free_mass(s)
+        self.mass0 = float(self.mass0_exact)
         self.rebuild()
         if self.heat is not None:
             self.heat.update_phases(s)
@@ -380,11 +382,11 @@ class Simulation:
         self.stats.removed += int(which.size)
         self.rebuild()
 
-    def _open(self, held: list, x_before: np.ndarray, t0: float) -> None:
-        """After an accepted step: the inlets' buffers moved on, new layers appended, the closed
-        buffers and the liquid inside an outlet removed (openings.py); the lists built again where
-        the particles changed."""
-        remove, block = self.openings.after_step(self.state, held, x_before, t0, self.t, self.stats, self._interval)
+    def _open(self) -> None:
+        """After an accepted step: the held particles past their opening released, new layers
+        appended, the closed buffers and the liquid inside an outlet removed (openings.py); the
+        lists built again where the particles changed."""
+        remove, block = self.openings.after_step(self.state, self.t, self.stats, self._interval)
         if remove is None and block is None:
             return
         s = self.state
@@ -450,6 +452,8 @@ class Simulation:
         held = self.openings.held(self._head(), self.stats) if self.openings else None
         self.dt_tried = dt
         info = self._advance(dt, heat=True)
+        if held is not None:
+            self.openings.hold(s, held, backup["x"], self.t, self.t + dt)
         st = self.stats
         try:
             self._timed("checks", self.check)
@@ -468,7 +472,7 @@ class Simulation:
         st.add_step(info)
         self._interval.add_step(info)
         if held is not None:
-            self._open(held, backup["x"], self.t - dt)
+            self._open()
         if not info.converged and st.consecutive_nonconverged == 1:
             self.log(f"warning: position correction did not reach {self.par.solver.tol:g} within "
                      f"{self.par.solver.max_iter} sweeps at t = {self.t:.6g} s (error {info.density_error:.3g})")
@@ -606,7 +610,7 @@ class Simulation:
     def _meta(self) -> dict:
         """The loop's counters, as a checkpoint holds them."""
         return {"time": self.t, "step": self.step, "next_output": self.next_output,
-                "stats": json.dumps(self.stats.to_dict()), "mass0": self.mass0,
+                "stats": json.dumps(self.stats.to_dict()), "mass0": self.mass0, "mass0_exact": str(self.mass0_exact),
                 "dt_last": self.dt_last, "initial": json.dumps(self.initial),
                 "config": config_to_toml(self.cfg), "dt_cap": self.dt_cap,
                 "omega": float(self.ws.omega) if self.ws is not None else math.inf,
@@ -656,6 +660,7 @@ class Simulation:
         self.next_output = float(meta["next_output"])
         self.stats = RunStats.from_dict(json.loads(meta["stats"]))
         self.mass0 = float(meta["mass0"])
+        self.mass0_exact = Fraction(str(meta["mass0_exact"]))
         self.dt_last = float(meta["dt_last"])
         self.initial = json.loads(meta["initial"]) if "initial" in meta else {}
         self._set_domain()
@@ -669,15 +674,16 @@ class Simulation:
         s = self.state
         st = self.stats
         liq = s.phase == LIQUID
-        mass = self.openings.free_mass(s, st)
+        # the mass balance, exact: what is here against what was, came in and was taken out
+        m0 = self.mass0_exact + Fraction(st.inlet_mass_exact)
+        balance = Openings.free_mass(s) - m0 + Fraction(st.outlet_mass_exact)
         out = {
             "case": self.cfg.case.name, "status": status, "reason": reason, "time": self.t, "steps": self.step,
             "n_particles": int(s.n), "n_liquid": int(liq.sum()), "n_solid": int((s.phase == SOLID).sum()),
             "n_wall": int((s.phase == WALL).sum()),
             "iterations_mean": st.sweeps_total / st.steps_total if st.steps_total else 0.0,
             "density_error_max": st.density_error_max, "nonconverged_steps": st.nonconverged_total,
-            "mass_change": ((mass - self.mass0 - st.inlet_mass + st.outlet_mass) / (self.mass0 + st.inlet_mass)
-                            if self.mass0 + st.inlet_mass > 0 else 0.0), "wall_time_s": st.wall_time,
+            "mass_change": float(balance / m0) if m0 > 0 else 0.0, "wall_time_s": st.wall_time,
             "wall_guard_corrections": int(st.wall_guard_corrections), "particles_removed": int(st.removed),
             "retries": int(st.retries),
             "particle_steps_per_s": (st.steps_total * int((s.phase != WALL).sum()) / st.wall_time)

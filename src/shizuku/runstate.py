@@ -30,10 +30,11 @@ class RunStats:
     viscous_dissipation: float = 0.0     # kinetic energy the viscous term has taken from the liquid [J]
     retries: int = 0                     # failed steps taken again with a smaller dt (time.retries)
     inlet_layers: list = field(default_factory=list)   # layers each inlet has made (openings.py)
-    inlet_closed: list = field(default_factory=list)   # whether each inlet has stopped and dropped its buffer
     inlet_mass: float = 0.0              # liquid the inlets have released into the run [kg]
     outlet_mass: float = 0.0             # liquid the outlets have taken out [kg]
     outlet_particles: int = 0
+    inlet_mass_exact: str = "0"          # the two as exact fractions (openings.exact_mass), for mass_change
+    outlet_mass_exact: str = "0"
     next_id: int = 0                     # the id of the next particle an inlet makes
 
     def add_step(self, info) -> None:

@@ -86,6 +86,8 @@ FIELDS = {
     "id": ("(N,) int64 permanent particle number", np.int64, 0),
     "tag": ("(N,) int32 body of origin / colouring", np.int32, 0),
     "release": ("(N,) time at which a wall particle is removed (gates) [s]; inf = never", np.float64, 0),
+    "held": ("(N,) int16 index k of the [[inlet]] whose buffer holds the particle, -2 - k for liquid carried out "
+             "again by it (inflow.py); -1 = none", np.int16, 0),
 }
 
 
@@ -108,6 +110,7 @@ class ParticleState:
     id: np.ndarray
     tag: np.ndarray
     release: np.ndarray
+    held: np.ndarray
 
     __doc__ += "\n\n    The arrays (shape, unit and meaning):\n\n" + "\n".join(
         f"    - ``{name}``: {meaning}" for name, (meaning, _, _) in FIELDS.items()) + "\n"
@@ -162,7 +165,8 @@ class ParticleState:
         return cls({name: np.concatenate([getattr(p, name) for p in parts]) for name in FIELDS})
 
     # the value of each field in a new block where none is given
-    BLOCK_DEFAULTS = {"v": 0.0, "p": 0.0, "p_capillary": 0.0, "enthalpy": 0.0, "k": 0.0, "cp": 0.0, "id": 0, "tag": 0, "release": np.inf}
+    BLOCK_DEFAULTS = {"v": 0.0, "p": 0.0, "p_capillary": 0.0, "enthalpy": 0.0, "k": 0.0, "cp": 0.0, "id": 0, "tag": 0, "release": np.inf,
+                      "held": -1}
 
     @classmethod
     def block(cls, x: np.ndarray, values: dict, v=None) -> "ParticleState":

@@ -39,8 +39,8 @@ def max_speed(v: np.ndarray) -> float:
 @njit(cache=True)
 def liquid_extremes(v, mu, rho, phase, start):
     """In one pass over the liquid particles: (largest speed of those with a neighbour, largest
-    speed of the isolated ones, largest mu / rho, smallest rho), with 0, 0, 0, 1 where there are
-    none.  Isolated: an empty row of the CSR neighbour lists ``start`` (an empty ``start``: none
+    speed of the isolated ones, largest mu / rho, smallest rho), with 0, 0, 0, inf where there
+    are none (no liquid: no capillary limit).  Isolated: an empty row of the CSR neighbour lists ``start`` (an empty ``start``: none
     is).  (No fastmath: a NaN is left to the step's checks, not reasoned away.)"""
     v2 = 0.0
     v2f = 0.0
@@ -57,7 +57,7 @@ def liquid_extremes(v, mu, rho, phase, start):
             v2 = max(v2, q)
         nu = max(nu, mu[a] / rho[a])
         rho_min = min(rho_min, rho[a])
-    return math.sqrt(v2), math.sqrt(v2f), nu, (rho_min if rho_min < np.inf else 1.0)
+    return math.sqrt(v2), math.sqrt(v2f), nu, rho_min
 
 
 def limits(cfg, h: float, vmax: float, nu: float, rho_min: float, accel: float,
@@ -72,7 +72,8 @@ def limits(cfg, h: float, vmax: float, nu: float, rho_min: float, accel: float,
         "ballistic": t.ballistic_number * h / vmax_free if vmax_free > 0 else math.inf,
         "force": t.force_number * math.sqrt(h / accel) if accel > 0 else math.inf,
         "viscous": t.viscous_number * h * h / nu if nu > 0 else math.inf,
-        "capillary": t.capillary_number * math.sqrt(rho_min * h ** 3 / (2 * math.pi * gamma)) if gamma > 0 else math.inf,
+        "capillary": (t.capillary_number * math.sqrt(rho_min * h ** 3 / (2 * math.pi * gamma))
+                      if gamma > 0 and rho_min < math.inf else math.inf),
         "thermal": t.thermal_number * h * h / diffusivity if diffusivity > 0 else math.inf,
         "max": t.dt_max,
     }

@@ -48,10 +48,14 @@ CASES = {"poiseuille": ARGS,
          "static-droplet": ["--set", "case.end_time=0.2", "--set", "case.output_interval=0.01"]}
 
 
-@pytest.mark.parametrize("case,sig", [("poiseuille", signal.SIGKILL),
-                                      pytest.param("static-droplet", signal.SIGKILL, marks=pytest.mark.slow),
-                                      pytest.param("static-droplet", signal.SIGTERM, marks=pytest.mark.slow)])
-def test_a_signal_and_resume_equals_uninterrupted(tmp_path, case, sig):
+# the signals sent, in turn, to the run and to each of its resumptions: the drop gets both, so
+# that one reference serves a resume from a SIGKILL (the last output row's checkpoint) and from a
+# SIGTERM (a checkpoint written mid-interval)
+SIGNALS = {"poiseuille": [signal.SIGKILL], "static-droplet": [signal.SIGTERM, signal.SIGKILL, signal.SIGTERM]}
+
+
+@pytest.mark.parametrize("case", ["poiseuille", pytest.param("static-droplet", marks=pytest.mark.slow)])
+def test_a_signal_and_resume_equals_uninterrupted(tmp_path, case):
     rng = random.Random(7)
     args = CASES[case]
     # a first run of the same case compiles and caches every kernel it reaches, so that the
@@ -73,6 +77,7 @@ def test_a_signal_and_resume_equals_uninterrupted(tmp_path, case, sig):
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         if kills < 3:
             time.sleep(rng.uniform(1.5, 5.0))
+            sig = SIGNALS[case][kills % len(SIGNALS[case])]
             if proc.poll() is None:
                 proc.send_signal(sig)
                 rc = proc.wait()

@@ -98,14 +98,18 @@ def test_delivered_mass_is_rho_u_a_t(tmp_path):
     assert st.x[liq & (st.tag == 1), 2].min() < 0.5e-3
 
 
-def test_an_inlet_that_stops_drops_its_buffer(tmp_path):
+def test_an_inlet_that_stops_holds_its_buffer_at_rest(tmp_path):
     cfg = _jet(tmp_path, end=0.02, extra="stop_time = 0.01")
     res = shizuku.run(cfg, out=None, threads=1)
-    s = res.summary
+    s, st = res.summary, res.state
     n_layer = round(math.pi * 0.5e-3 ** 2 / 1e-8)
     assert s["inlet_mass"] == pytest.approx(math.floor(0.1 * 0.01 / 1e-4 + 0.5) * n_layer * 1e-9, rel=1e-12)
-    assert s["n_liquid"] * 1e-9 == pytest.approx(s["inlet_mass"], rel=1e-12)   # nothing held any more
     assert abs(s["mass_change"]) < 1e-12
+    # the closed valve: its whole layers at rest behind the opening (3 or 4 of the 4: the back one
+    # is made only once the buffer has moved on by dx), none made after the stop
+    buffer = st.held == 0
+    assert buffer.sum() % n_layer == 0 and 3 <= buffer.sum() // n_layer <= 4 and np.all(st.v[buffer] == 0.0)
+    assert np.all(st.x[buffer, 2] > 3.0e-3)
 
 
 def test_an_outlet_takes_out_what_enters_it(tmp_path):

@@ -22,7 +22,8 @@ from ..errors import CheckpointError
 from ..state import ParticleState
 from .atomic import rename, tmp_path, write_staged
 
-FORMAT_VERSION = 4   # 2: enthalpy, k, cp arrays; 3: p_capillary; 4: checksum, code version, two generations
+FORMAT_VERSION = 5   # 2: enthalpy, k, cp arrays; 3: p_capillary; 4: checksum, code version, two generations;
+                     # 5: held (inlets)
 CHECKPOINT = "checkpoint.h5"
 PREVIOUS = "checkpoint.prev.h5"
 
