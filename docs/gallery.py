@@ -4,7 +4,7 @@
 
 Each case is run as shipped (``shizuku run CASE --out RUNS/CASE``; a directory that already holds a
 completed run is used as it is) and one frame is rendered with ``shizuku render`` (the viz
-extra).  The two paper cases take 10-45 minutes each on 2 cores; ``--skip-long`` leaves them out
+extra).  The two paper cases and the grooved film take 10-45 minutes each on 2 cores; ``--skip-long`` leaves them out
 and keeps the pictures that README shows for them.  The page's figures (particles, steps, wall
 time) are read from each run's summary.json.
 """
@@ -38,11 +38,14 @@ PICTURES = {
     "heat-energy": ("Temperature", 500.0, "the insulated box: frozen, warm and hot liquid exchanging heat"),
     "nozzle-bead": ("Temperature", 0.08, "the bead at 0.08 s: frozen from the 20 degC plate up (blue), liquid "
                     "under the 300 degC nozzle"),
+    "film-grooves": ("Tag", 4.0, "the film at 4 s seen from above, in bands of where its particles started: "
+                     "streams in the grooves"),
     "drop-on-dome": ("Velocity", 0.004, "4 ms in: the drop spreading over the dome (grey: the wall particles "
                      "made from dome.stl)"),
 }
-LONG = {"droplet-collision", "film-solidification"}
-KEPT = {"droplet-collision": "../images/collision_c_t0.42.png", "film-solidification": "../images/film_c_t0.2.png"}
+LONG = {"droplet-collision", "film-solidification", "film-grooves"}
+KEPT = {"droplet-collision": "../images/collision_c_t0.42.png", "film-solidification": "../images/film_c_t0.2.png",
+        "film-grooves": "../images/gallery/film-grooves.png"}
 
 
 def run_case(case: str, out: Path) -> dict:
@@ -81,7 +84,7 @@ def page(rows: list[str]) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=Path, required=True, help="directory for the runs (one per case)")
-    ap.add_argument("--skip-long", action="store_true", help="keep README's pictures of the two paper cases")
+    ap.add_argument("--skip-long", action="store_true", help="keep the pictures made before of the three long cases")
     args = ap.parse_args(argv)
     from shizuku.config import builtin_cases
 

@@ -8,7 +8,8 @@ trimesh's own query, which decides set-up time for fine lattices.
 
 A mesh is read once per case and transformed (``scale``, then ``rotate_deg`` about x, y and z in
 that order, then ``translate``).  A body is the lattice of cell centres (i + 1/2) dx inside it.  A
-wall is the lattice points on its solid side within ``layers`` dx of the surface; its run-time
+wall is the lattice points on its solid side within ``layers`` dx of the surface (for a rotated
+wall, the lattice of the mesh's own frame, rotated with it, as a tilted plane wall's); its run-time
 queries (is a point in the wall, where is the nearest way out) read a signed-distance grid at
 the lattice spacing over a band around the surface, interpolated trilinearly, so the guard costs
 a few grid lookups per point, not a mesh query.
@@ -196,7 +197,18 @@ class MeshWall:
     particles fill ``layers`` dx of the solid next to the surface."""
 
     def __init__(self, spec, dx: float, layers: int, key: str = "wall.file"):
-        self.v, self.f = load(spec, key)
+        # a rotated mesh keeps its own frame (the file's axes, scaled): its particles lie on the
+        # lattice of that frame, as a tilted plane wall's do, and its grid covers the mesh's own
+        # bounding box, not the far larger one of the rotated mesh (a 400 mm slope tilted by
+        # 19.5 deg: 4 M nodes instead of 48 M at dx = 0.5 mm); the queries are rotated into it
+        self.R = rotation(spec.rotate_deg)
+        self.shift = np.asarray(spec.translate, float)
+        self.local = bool(np.any(np.asarray(spec.rotate_deg, float) != 0.0))
+        if self.local:
+            v, self.f = _read(str(spec.file), key)
+            self.v = np.ascontiguousarray(v * spec.scale)
+        else:
+            self.v, self.f = load(spec, key)
         self.sign = -1.0 if spec.liquid_side == "outside" else 1.0   # solid depth = sign * igl distance
         self.T = spec.temperature_C
         self.dx, self.layers = dx, layers
@@ -227,7 +239,7 @@ class MeshWall:
         """Depth into the solid [m] (negative on the liquid's side; -inf off the grid) and its
         gradient at the points ``x``: the grid interpolated, or in a curved cell within a dx of
         the surface the mesh's own signed distance and closest point (libigl)."""
-        x = np.ascontiguousarray(x, float)
+        x = np.ascontiguousarray((x - self.shift) @ self.R if self.local else x, float)
         d, g = _trilinear(x, self.origin, self.dx, self.depth, -math.inf)
         cell = np.floor((x - self.origin) / self.dx).astype(np.int64)
         ok = np.isfinite(d) & (np.abs(d) < self.dx)
@@ -244,7 +256,7 @@ class MeshWall:
             fine = nr > 1e-12 * self.dx
             # d/dx of sign * s: along (x - closest) outward, times the sign of s
             g[ask[fine]] = (self.sign * np.sign(s[fine]))[:, None] * r[fine] / nr[fine, None]
-        return d, g
+        return d, (g @ self.R.T if self.local else g)
 
     def particles(self) -> tuple[np.ndarray, np.ndarray]:
         """The lattice points of the solid within ``layers`` lattice steps of the liquid's side,
@@ -253,6 +265,8 @@ class MeshWall:
         solid = self.depth > 0.0
         wall = solid & dilate(~solid, self.layers)
         p = self._nodes[wall.ravel()]
+        if self.local:
+            p = p @ self.R.T + self.shift
         return p, np.full(p.shape[0], np.inf)
 
     def inside(self, x: np.ndarray, t: float, rows: np.ndarray | None = None) -> np.ndarray:

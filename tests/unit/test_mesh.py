@@ -198,3 +198,30 @@ def test_hydrostatic_tank_in_a_mesh_box(tmp_path):
     a, b = res_box.summary["pressure_rms_error"], res_mesh.summary["pressure_rms_error"]
     assert res_box.summary["n_wall"] == res_mesh.summary["n_wall"]
     assert abs(a - b) < 1e-4, (a, b)
+
+
+def test_a_rotated_slab_mesh_is_the_tilted_plane_wall(tmp_path):
+    """A flat slab read from a file and rotated by 19.5 deg about y: its wall particles are the
+    tilted plane wall's (the lattice of the slab's own frame), and its guard finds the same
+    points inside, on a grid of the slab's size rather than of its tilted bounding box."""
+    L, W, dx = 12.0, 6.0, 0.5
+    slab = trimesh.creation.box(extents=(L, W, 1.5)).apply_translation((L / 2, 0.0, -0.75))   # 3 layers thick
+    slab.export(tmp_path / "slab_mm.stl")
+    mesh = _cfg(wall=[{"shape": "mesh", "file": str(tmp_path / "slab_mm.stl"), "scale": 1e-3,
+                       "rotate_deg": [0.0, 19.5, 0.0]}], numerics={"dx": dx * 1e-3, "wall_layers": 3},
+                body=[{"shape": "box", "lo": [2e-3, -1e-3, 1e-3], "hi": [4e-3, 1e-3, 2e-3]}])
+    plane = _cfg(wall=[{"shape": "plane", "origin": [0.0, 0.0, 0.0], "angle_deg": 19.5, "length": L * 1e-3,
+                        "width": W * 1e-3}], numerics={"dx": dx * 1e-3, "wall_layers": 3},
+                 body=[{"shape": "box", "lo": [2e-3, -1e-3, 1e-3], "hi": [4e-3, 1e-3, 2e-3]}])
+    wm, wp = geometry.build_walls(mesh)[0], geometry.build_walls(plane)[0]
+    world = np.prod(np.ptp(wm.v @ wm.R.T, axis=0) / (dx * 1e-3) + 2 * (3 + 4) + 1)   # its tilted bounding box
+    assert wm.local and wm.depth.size < world
+    pm, pp = wm.particles()[0], wp.particles()[0]
+    assert pm.shape == pp.shape and _keys(pm, dx * 1e-4) == _keys(pp, dx * 1e-4)
+    rng = np.random.default_rng(3)
+    x = rng.uniform([1e-3, -2e-3, -5e-3], [11e-3, 2e-3, 2e-3], (4000, 3))
+    d = (x @ np.array([np.sin(np.radians(19.5)), 0.0, np.cos(np.radians(19.5))]))   # height above the plane
+    clear = np.abs(d) > 0.3 * dx * 1e-3        # away from the surface, where the grid is exact
+    clear &= d > -1.2e-3                       # within the plane wall's three layers (1.5 mm)
+    assert clear.sum() > 1000
+    assert np.array_equal(wm.inside(x, 0.0)[clear], wp.inside(x, 0.0)[clear])

@@ -13,7 +13,8 @@ from shizuku.io.diagnostics import SPEC_COLUMNS
 from shizuku.io.vtk import read_pvd
 
 POINT_ARRAYS = ["Velocity", "Pressure", "Density", "Temperature", "Phase", "Id", "Tag"]
-COARSE = {"dam-break": {"numerics.dx": 0.01}, "film-solidification": {"numerics.dx": 1.0e-3}}
+COARSE = {"dam-break": {"numerics.dx": 0.01}, "film-solidification": {"numerics.dx": 1.0e-3},
+          "film-grooves": {"numerics.dx": 1.0e-3}}
 
 
 @pytest.mark.parametrize("name", sorted(builtin_cases()))

@@ -11,12 +11,18 @@ from ..state import SOLID, WALL, ParticleState
 
 
 def _slope(cfg):
-    """(origin, downhill unit vector) of the case's first inclined-plane wall."""
+    """(origin, downhill unit vector) of the case's first inclined-plane wall, or of its first
+    mesh wall: the file's +x axis, rotated as the case rotates the mesh, from its ``translate``
+    (a slope modelled along +x from its top edge at the file's origin)."""
     for w in cfg.wall:
         if w.shape == "plane":
             a = math.radians(w.angle_deg)
             return np.asarray(w.origin, float), np.array([math.cos(a), 0.0, -math.sin(a)])
-    raise ValueError("the film analysis needs a [[wall]] with shape = 'plane'")
+        if w.shape == "mesh":
+            from ..mesh import rotation
+
+            return np.asarray(w.translate, float), rotation(w.rotate_deg) @ np.array([1.0, 0.0, 0.0])
+    raise ValueError("the film analysis needs a [[wall]] with shape = 'plane' or 'mesh'")
 
 
 def _clusters_1d(y: np.ndarray, gap: float, min_count: int) -> int:
