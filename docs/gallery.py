@@ -38,8 +38,8 @@ PICTURES = {
     "heat-energy": ("Temperature", 500.0, "the insulated box: frozen, warm and hot liquid exchanging heat"),
     "nozzle-bead": ("Temperature", 0.08, "the bead at 0.08 s: frozen from the 20 degC plate up (blue), liquid "
                     "under the 300 degC nozzle"),
-    "film-grooves": ("Tag", 4.0, "the film at 4 s seen from above, in bands of where its particles started: "
-                     "streams in the grooves"),
+    "film-grooves": ("Tag", 0.25, "0.25 s in, in bands of where the particles started: the "
+                     "released column running into the grooves"),
     "drop-on-dome": ("Velocity", 0.004, "4 ms in: the drop spreading over the dome (grey: the wall particles "
                      "made from dome.stl)"),
 }
