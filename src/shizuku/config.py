@@ -520,8 +520,8 @@ class Config(_Section):
                        else float(np.prod(np.asarray(b.hi) - np.asarray(b.lo))))
             n += vol / dx ** 3
         for sec in self.inlet:
-            n += float(_inflow.Inlet.from_section(sec, dx, self.h, 0.0).layers * (
-                math.pi * sec.radius ** 2 if sec.shape == "disc" else sec.size[0] * sec.size[1]) / dx ** 2)
+            inlet = _inflow.Inlet.from_section(sec, dx, self.h, 0.0)
+            n += inlet.layers * inlet.pattern.shape[0]   # its buffer at the start
         for i, w in enumerate(self.wall):
             if isinstance(w, MeshWall):
                 lo, hi = _as_value_error(_mesh.extent, w, f"wall[{i}].file")

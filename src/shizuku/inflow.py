@@ -116,10 +116,6 @@ class Inlet:
         p = self.pattern
         return self.c + d * self.n + p[:, :1] * self.u + p[:, 1:] * self.w
 
-    def released_layers(self, t: float) -> int:
-        """Layers that have crossed the opening by ``t``: floor(U tau / dx + 1/2)."""
-        return int(math.floor(self.speed * self.tau(t) / self.dx + 0.5 + 1e-9))
-
     def nominal_mass(self, rho0: float, t: float) -> float:
         """rho0 U A tau(t): the mass the inflow brings by ``t`` [kg]."""
         return rho0 * self.speed * self.area * self.tau(t)

@@ -48,7 +48,7 @@ class Openings:
         stats.inlet_layers = [i.layers for i in self.inlets]
         stats.next_id = int(n)
 
-    def held(self, s: ParticleState, stats) -> list[np.ndarray]:
+    def held(self, s: ParticleState) -> list[np.ndarray]:
         """Rows of ``s`` each inlet holds, one array per inlet: its buffer (held = k) and the
         liquid that has flowed back into the buffer's space, which is flagged held = -2 - k (carried
         out again, not counted as inflow again)."""
@@ -93,7 +93,6 @@ class Openings:
             s.held[crossed] = -1
             m = exact_mass(s.m[crossed])
             stats.inlet_mass_exact = str(Fraction(stats.inlet_mass_exact) + m)
-            stats.inlet_mass = float(Fraction(stats.inlet_mass_exact))
             interval.inlet_mass += float(m)
         remove = np.zeros(s.n, bool)
         blocks = []
@@ -109,7 +108,6 @@ class Openings:
         if out.size:
             remove[out] = True
             stats.outlet_mass_exact = str(Fraction(stats.outlet_mass_exact) + exact_mass(s.m[out]))
-            stats.outlet_mass = float(Fraction(stats.outlet_mass_exact))
             stats.outlet_particles += int(out.size)
         return (remove if remove.any() else None), (ParticleState.concatenate(blocks) if blocks else None)
 

@@ -384,8 +384,8 @@ class Simulation:
 
     def _open(self) -> None:
         """After an accepted step: the held particles past their opening released, new layers
-        appended, the closed buffers and the liquid inside an outlet removed (openings.py); the
-        lists built again where the particles changed."""
+        appended, the liquid inside an outlet removed (openings.py); the lists built again where
+        the particles changed."""
         remove, block = self.openings.after_step(self.state, self.t, self.stats, self._interval)
         if remove is None and block is None:
             return
@@ -393,9 +393,7 @@ class Simulation:
         if remove is not None:
             s.keep(~remove)
         if block is not None:
-            grown = ParticleState.concatenate([s, block])
-            for name, a in grown.arrays().items():
-                setattr(s, name, a)
+            s.append(block)
         self.rebuild()
 
     def _guard(self, s: ParticleState) -> int:
@@ -449,7 +447,7 @@ class Simulation:
         # the step changes the active head only (the far walls behind it have no neighbours)
         na = self.n_active
         backup = {k: getattr(s, k)[:na].copy() for k in changed}
-        held = self.openings.held(self._head(), self.stats) if self.openings else None
+        held = self.openings.held(self._head()) if self.openings else None
         self.dt_tried = dt
         info = self._advance(dt, heat=True)
         if held is not None:

@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, fields
+from fractions import Fraction
 
 import numpy as np
 
@@ -30,11 +31,9 @@ class RunStats:
     viscous_dissipation: float = 0.0     # kinetic energy the viscous term has taken from the liquid [J]
     retries: int = 0                     # failed steps taken again with a smaller dt (time.retries)
     inlet_layers: list = field(default_factory=list)   # layers each inlet has made (openings.py)
-    inlet_mass: float = 0.0              # liquid the inlets have released into the run [kg]
-    outlet_mass: float = 0.0             # liquid the outlets have taken out [kg]
     outlet_particles: int = 0
-    inlet_mass_exact: str = "0"          # the two as exact fractions (openings.exact_mass), for mass_change
-    outlet_mass_exact: str = "0"
+    inlet_mass_exact: str = "0"          # liquid the inlets have released into the run [kg], an exact fraction
+    outlet_mass_exact: str = "0"         # liquid the outlets have taken out [kg], the same (openings.exact_mass)
     next_id: int = 0                     # the id of the next particle an inlet makes
 
     def add_step(self, info) -> None:
@@ -48,6 +47,16 @@ class RunStats:
         else:
             self.nonconverged_total += 1
             self.consecutive_nonconverged += 1
+
+    @property
+    def inlet_mass(self) -> float:
+        """The liquid the inlets have released into the run [kg]."""
+        return float(Fraction(self.inlet_mass_exact))
+
+    @property
+    def outlet_mass(self) -> float:
+        """The liquid the outlets have taken out [kg]."""
+        return float(Fraction(self.outlet_mass_exact))
 
     def to_dict(self) -> dict:
         return asdict(self)

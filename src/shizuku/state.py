@@ -154,6 +154,11 @@ class ParticleState:
         for name, a in self.arrays().items():
             setattr(self, name, np.ascontiguousarray(a[mask]))
 
+    def append(self, other: "ParticleState") -> None:
+        """Add the rows of ``other`` after these (every array)."""
+        for name, a in self.arrays().items():
+            setattr(self, name, np.concatenate([a, getattr(other, name)]))
+
     @property
     def liquid(self) -> np.ndarray:
         """(N,) bool: the liquid particles."""
