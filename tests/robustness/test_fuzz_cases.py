@@ -122,7 +122,8 @@ def _mutate(tree: dict, op: str, section: str, k: int) -> dict:
         t["body"] = bodies + [copy.deepcopy(bodies[k % len(bodies)])]
     elif op == "body_no_key" and bodies:
         b = bodies[k % len(bodies)]
-        b.pop(sorted(b)[k % len(b)])
+        if b:   # (an empty body from "empty_body" has no key left to remove)
+            b.pop(sorted(b)[k % len(b)])
     elif op == "body_bad_shape" and bodies:
         bodies[k % len(bodies)]["shape"] = "cube"
     elif op == "no_walls":
