@@ -1,3 +1,5 @@
+import os
+
 import numpy as np
 import pytest
 
@@ -8,10 +10,26 @@ SLOW_FOLDERS = ("validation", "robustness")   # real case files and whole-progra
 
 def pytest_collection_modifyitems(items):
     """Every test under tests/validation and tests/robustness is ``slow``: ``pytest -m "not slow"``
-    runs the unit and operator tests alone (the quick loop); the README's command runs all."""
+    runs the unit and operator tests alone (the quick loop); the README's command runs all.
+    The ``heavy`` tests (minutes each) go first, so that the parallel workers finish together."""
     for item in items:
         if any(part in SLOW_FOLDERS for part in item.path.parts):
             item.add_marker(pytest.mark.slow)
+    items.sort(key=lambda item: item.get_closest_marker("heavy") is None)   # (a stable sort)
+
+
+def pytest_configure(config):
+    """Under pytest-xdist, each worker's kernels get their share of the cores, and so do the
+    shizuku processes its tests start (numba would give each all of them); OpenMP threads that
+    wait sleep instead of spinning, as contended cores need."""
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    if workers > 1:
+        os.environ["OMP_WAIT_POLICY"] = "PASSIVE"   # (read when numba starts its threads, below)
+        import numba
+
+        share = max(1, numba.config.NUMBA_NUM_THREADS // workers)
+        os.environ["NUMBA_NUM_THREADS"] = str(share)
+        numba.set_num_threads(share)
 
 
 @pytest.fixture

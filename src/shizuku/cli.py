@@ -378,14 +378,17 @@ def plot_cmd(run_dir, out_dir):
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), required=True,
               help="where report.md, report.html and the runs go")
 @click.option("--threads", type=int, default=None, help="threads for the kernels (default: all cores)")
-def validate_cmd(quick, out_dir, threads):
+@click.option("--only", multiple=True, metavar="NAME",
+              help="run only this check (repeatable): kernel, neighbours, curvature, hydrostatic, poiseuille, "
+                   "conduction, static_drop, oscillating_drop, collision, stefan, energy, sessile")
+def validate_cmd(quick, out_dir, threads, only):
     """Run the validation table of SPEC §4; exit status 1 if any check does not pass."""
     from . import validation
     from .run import set_threads
 
     try:
         set_threads(threads)
-        results = validation.validate(out_dir, quick=quick, log=lambda m: click.echo(m, err=True))
+        results = validation.validate(out_dir, quick=quick, log=lambda m: click.echo(m, err=True), only=only)
     except ShizukuError as exc:
         _fail(exc)
     n_pass = sum(c.status == "pass" for c in results)

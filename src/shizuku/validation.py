@@ -151,16 +151,44 @@ CHECKS = [check_kernel, check_neighbours, check_curvature] + [
     check for case in analysis.ANALYSES.values() for check in case.checks]
 
 
-def validate(out: Path, quick: bool = True, log=print) -> list[Check]:
+def check_key(fn) -> str:
+    """The short name that selects a row (``validate --only``): its function's name less ``check_``."""
+    return fn.__name__.removeprefix("check_")
+
+
+def select_checks(only=None) -> list:
+    """The rows of :data:`CHECKS` named in ``only`` (their :func:`check_key`), in the table's
+    order; all of them when ``only`` is empty.  An unknown name is a CaseError (a bad option)
+    that lists the names."""
+    from .errors import CaseError
+
+    if not only:
+        return list(CHECKS)
+    keys = [check_key(fn) for fn in CHECKS]
+    unknown = [k for k in only if k not in keys]
+    if unknown:
+        raise CaseError(f"validate --only: no check named {', '.join(map(repr, unknown))}; "
+                           f"the checks are {', '.join(keys)}")
+    return [fn for fn in CHECKS if check_key(fn) in only]
+
+
+def run_check(fn, quick: bool, out: Path) -> Check:
+    """One row: run it, time it and set its status (pass or fail where it is measured)."""
+    t0 = time.perf_counter()
+    c = fn(quick, out)
+    c.seconds = time.perf_counter() - t0
+    if c.status not in ("not implemented", "not run"):
+        c.status = "pass" if c.passed else "fail"
+    return c
+
+
+def validate(out: Path, quick: bool = True, log=print, only=None) -> list[Check]:
+    """Run the rows (all, or those named in ``only``) into ``out`` and write the report there."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     results = []
-    for fn in CHECKS:
-        t0 = time.perf_counter()
-        c = fn(quick, out)
-        c.seconds = time.perf_counter() - t0
-        if c.status not in ("not implemented", "not run"):
-            c.status = "pass" if c.passed else "fail"
+    for fn in select_checks(only):
+        c = run_check(fn, quick, out)
         log(f"{c.status:>16}  {c.name}: {c.measured}")
         results.append(c)
     write_report(out, results, quick)

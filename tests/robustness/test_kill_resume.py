@@ -54,7 +54,7 @@ CASES = {"poiseuille": ARGS,
 SIGNALS = {"poiseuille": [signal.SIGKILL], "static-droplet": [signal.SIGTERM, signal.SIGKILL, signal.SIGTERM]}
 
 
-@pytest.mark.parametrize("case", ["poiseuille", pytest.param("static-droplet", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("case", ["poiseuille", pytest.param("static-droplet", marks=[pytest.mark.slow, pytest.mark.heavy])])
 def test_a_signal_and_resume_equals_uninterrupted(tmp_path, case):
     rng = random.Random(7)
     args = CASES[case]
