@@ -1,9 +1,20 @@
 import os
+import sys
 
-import numpy as np
-import pytest
+# Under pytest-xdist each worker's kernels get their share of the cores, and so do the shizuku
+# processes its tests start (numba would give each of them all the cores, and they would contend
+# for them); OpenMP threads that wait sleep instead of spinning, as contended cores need.  Set
+# before numba is imported: numba re-reads NUMBA_NUM_THREADS whenever it compiles, and refuses a
+# change once its threads run.
+_WORKERS = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+if _WORKERS > 1 and "numba" not in sys.modules:
+    os.environ["NUMBA_NUM_THREADS"] = str(max(1, (len(os.sched_getaffinity(0)) // _WORKERS)))
+    os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
 
-from shizuku.config import config_from_tree
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from shizuku.config import config_from_tree  # noqa: E402
 
 SLOW_FOLDERS = ("validation", "robustness")   # real case files and whole-program runs
 
@@ -16,20 +27,6 @@ def pytest_collection_modifyitems(items):
         if any(part in SLOW_FOLDERS for part in item.path.parts):
             item.add_marker(pytest.mark.slow)
     items.sort(key=lambda item: item.get_closest_marker("heavy") is None)   # (a stable sort)
-
-
-def pytest_configure(config):
-    """Under pytest-xdist, each worker's kernels get their share of the cores, and so do the
-    shizuku processes its tests start (numba would give each all of them); OpenMP threads that
-    wait sleep instead of spinning, as contended cores need."""
-    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
-    if workers > 1:
-        os.environ["OMP_WAIT_POLICY"] = "PASSIVE"   # (read when numba starts its threads, below)
-        import numba
-
-        share = max(1, numba.config.NUMBA_NUM_THREADS // workers)
-        os.environ["NUMBA_NUM_THREADS"] = str(share)
-        numba.set_num_threads(share)
 
 
 @pytest.fixture
