@@ -1,6 +1,7 @@
 """Build docs/gallery.md: one picture and the commands of every built-in case.
 
     python docs/gallery.py --runs runs/gallery          # runs what is missing, renders, writes the page
+    python docs/gallery.py --runs runs/gallery --only tank-at-rest   # that case's section only
 
 Each case is run as shipped (``shizuku run CASE --out RUNS/CASE``; a directory that already holds a
 completed run is used as it is) and one frame is rendered with ``shizuku render`` (the viz
@@ -32,6 +33,8 @@ PICTURES = {
     "oscillating-droplet": ("Velocity", 0.065, "a quarter period in: the l = 2 flow at its fastest"),
     "dam-break": ("Velocity", 0.15, "the column collapsing, 0.15 s in"),
     "hydrostatic": ("Pressure", 0.1, "the layer at rest: pressure growing with depth"),
+    "tank-at-rest": ("Velocity", 1.0, "1 s in: the particle-scale flow that has grown from the floor "
+                     "(grey: the wall particles)"),
     "poiseuille": ("Velocity", 0.5, "the flow between the plates, near its steady profile"),
     "conduction-slab": ("Temperature", 50.0, "the bar cooling from its cold face"),
     "stefan": ("Temperature", 400.0, "the bar at 400 s, cooled from its 10 degC wall (left)"),
@@ -81,10 +84,20 @@ def page(rows: list[str]) -> str:
             "the figures under each picture are that run's summary.json, on 2 cores.\n\n" + "\n".join(rows))
 
 
+def sections(path: Path) -> dict[str, str]:
+    """The case sections (``## case`` to the next heading) of a gallery page written before."""
+    if not path.exists():
+        return {}
+    parts = path.read_text().split("\n## ")[1:]
+    return {p.split("\n", 1)[0]: "## " + p.rstrip("\n") + "\n" for p in parts}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=Path, required=True, help="directory for the runs (one per case)")
     ap.add_argument("--skip-long", action="store_true", help="keep the pictures made before of the three long cases")
+    ap.add_argument("--only", nargs="+", default=None, metavar="CASE",
+                    help="run and render these cases only; the page keeps the other cases' sections as they are")
     args = ap.parse_args(argv)
     from shizuku.config import builtin_cases
 
@@ -93,8 +106,12 @@ def main(argv=None) -> int:
     if missing:
         print(f"gallery.py: no picture chosen for {missing}", file=sys.stderr)
         return 2
+    kept = sections(DOCS / "gallery.md") if args.only else {}
     rows = []
     for case in sorted(cases, key=lambda c: (c not in LONG, c)):
+        if args.only and case not in args.only and case in kept:
+            rows.append(kept[case])
+            continue
         color, t, what = PICTURES[case]
         desc = tomllib.loads(cases[case].read_text())["case"].get("description", "")
         out = args.runs / case

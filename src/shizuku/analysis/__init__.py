@@ -49,7 +49,9 @@ def _now(fn):
 # registry: case.analysis -> CaseAnalysis
 ANALYSES = Registry("case analysis", {
     "none": CaseAnalysis(_now(lambda cfg, s, t: {})),
-    "hydrostatic": CaseAnalysis(_now(lambda cfg, s, t: hydrostatic(cfg, s)), checks=(check_hydrostatic,)),
+    "hydrostatic": CaseAnalysis(_now(lambda cfg, s, t: hydrostatic(cfg, s)), hydrostatic, checks=(check_hydrostatic,),
+                                plots=(("pressure_error", ["pressure_rms_error", "pressure_max_error"],
+                                        "pressure error / rho g H [-]"),)),
     "poiseuille": CaseAnalysis(_now(poiseuille), view="xz", checks=(check_poiseuille,)),
     "dam-break": CaseAnalysis(_now(lambda cfg, s, t: dam_break(cfg, s))),
     "conduction-slab": CaseAnalysis(_now(conduction_slab), checks=(check_conduction,)),
