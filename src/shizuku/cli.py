@@ -148,8 +148,10 @@ def _warn_if_shared(log, threads) -> None:
         load = os.getloadavg()[0]
     except OSError:
         return
+    import numba
+
     cores = os.cpu_count() or 1
-    want = threads or cores
+    want = threads or numba.config.NUMBA_NUM_THREADS   # (all cores, unless NUMBA_NUM_THREADS says fewer)
     if load >= 1.0 and load + want > cores + 0.5:   # (a whole core's worth of other work, at least)
         log(f"warning: the load average is {load:.1f} on {cores} cores before this run starts; with "
             f"{want} thread(s) more the cores are shared and every process runs slower (--threads N to use fewer)")

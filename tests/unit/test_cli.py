@@ -248,3 +248,25 @@ def test_check_estimates_steps_and_disk(tmp_path):
     assert 1 / 3 < est / summary["wall_time_s"] < 3, (est, summary["wall_time_s"])
     r = shizuku("check", "static-droplet", "--no-time")
     assert r.returncode == 0 and "# run time" not in r.stdout and "# estimate" in r.stdout
+
+
+def test_the_shared_cores_warning_counts_the_threads_that_will_run(monkeypatch):
+    """The load-average warning counts the threads the run will use (--threads, else numba's
+    NUMBA_NUM_THREADS), not every core."""
+    import os
+
+    import numba
+
+    from shizuku.cli import _warn_if_shared
+
+    monkeypatch.setattr(os, "getloadavg", lambda: (1.5, 1.5, 1.5))
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(numba.config, "NUMBA_NUM_THREADS", 1)
+    said = []
+    _warn_if_shared(said.append, None)
+    assert said == []   # 1.5 + 1 thread on 2 cores: not shared
+    _warn_if_shared(said.append, 2)
+    assert len(said) == 1 and "with 2 thread(s) more" in said[0]
+    monkeypatch.setattr(numba.config, "NUMBA_NUM_THREADS", 2)
+    _warn_if_shared(said.append, None)
+    assert len(said) == 2
