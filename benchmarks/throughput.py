@@ -1,6 +1,6 @@
-"""Dam-break throughput at a requested particle count.
+"""Throughput of a built-in case (the dam break by default) at a requested particle count.
 
-    python benchmarks/throughput.py --particles 50000 [--steps 20] [--warmup 2]
+    python benchmarks/throughput.py --particles 50000 [--case hydrostatic] [--steps 20] [--warmup 2]
     NUMBA_NUM_THREADS=1 python benchmarks/throughput.py ...   (thread scaling: run with 1 and 2)
 
 Prints JSON: particles, steps, particle-steps/s, mean correction sweeps per step,
@@ -29,14 +29,15 @@ from shizuku.run import Simulation
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--particles", type=int, default=50000, help="liquid particles (approximate)")
+    ap.add_argument("--case", default="dam-break", help="a built-in case whose body[0] is a box (dam-break, hydrostatic)")
     ap.add_argument("--steps", type=int, default=20, help="timed steps")
     ap.add_argument("--warmup", type=int, default=2, help="untimed steps before them")
     args = ap.parse_args()
-    base = shizuku.load_case("dam-break")
+    base = shizuku.load_case(args.case)
     b = base.body[0]
     vol = (b.hi[0] - b.lo[0]) * (b.hi[1] - b.lo[1]) * (b.hi[2] - b.lo[2])
     dx = (vol / args.particles) ** (1 / 3)
-    cfg = shizuku.load_case("dam-break", overrides={"numerics.dx": dx})
+    cfg = shizuku.load_case(args.case, overrides={"numerics.dx": dx})
     sim = Simulation(cfg, None)
     sim.initialise()
     sim.next_output = 1e9
@@ -51,7 +52,7 @@ def main() -> None:
     sweeps = (sim.stats.sweeps_total - sweeps0) / args.steps
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024   # ru_maxrss is in KiB on Linux
     print(json.dumps({
-        "case": "dam-break", "dx": dx, "particles": n, "wall_particles": int(sim.state.n - n), "steps": args.steps,
+        "case": args.case, "dx": dx, "particles": n, "wall_particles": int(sim.state.n - n), "steps": args.steps,
         "particle_steps_per_s": n * args.steps / wall,
         "iterations_mean": sweeps, "particle_sweeps_per_s": n * sweeps * args.steps / wall,
         "threads": numba.get_num_threads(),

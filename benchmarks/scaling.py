@@ -1,0 +1,95 @@
+"""How the cost grows with the problem: throughput.py over particle counts, in one table.
+
+    python benchmarks/scaling.py [--particles 10000 100000 1000000] [--cases dam-break hydrostatic]
+                                 [--steps 10] [--json results/scaling.json] [--plot scaling.png]
+
+Each (case, N) is measured in its own process (``throughput.py``: the first steps of the case
+from rest after two untimed ones, so its peak memory is its own) and printed as one row:
+liquid and wall particles, correction sweeps per step, particle-steps/s, particle-sweeps/s, wall
+seconds per simulated second and peak resident memory per particle (walls counted).  A cost
+linear in N keeps particle-steps/s flat down a case's rows; sweeps per step growing with N is
+the pressure solve's share of the growth (the hydrostatic problem: these first steps are a
+column at rest).  ``--json`` keeps the rows, ``--plot`` draws particle-steps/s and sweeps per step
+against N.  Nothing here is a test; timings vary by ~10 % run to run on a shared 2-core machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def measure(case: str, n: int, steps: int) -> dict:
+    out = subprocess.run([sys.executable, str(HERE / "throughput.py"), "--case", case, "--particles", str(n),
+                          "--steps", str(steps)], capture_output=True, text=True)
+    if out.returncode != 0:
+        return {"case": case, "requested": n, "error": (out.stderr.strip().splitlines() or ["?"])[-1]}
+    row = json.loads(out.stdout)
+    row["requested"] = n
+    return row
+
+
+def table(rows: list[dict]) -> str:
+    head = (f"{'case':12s} {'liquid':>9s} {'walls':>9s} {'sweeps/step':>11s} {'p-steps/s':>10s} "
+            f"{'p-sweeps/s':>11s} {'wall s/sim s':>12s} {'B/particle':>10s}")
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        if "error" in r:
+            lines.append(f"{r['case']:12s} {r['requested']:>9d}  failed: {r['error']}")
+            continue
+        lines.append(f"{r['case']:12s} {r['particles']:>9d} {r['wall_particles']:>9d} {r['iterations_mean']:>11.1f} "
+                     f"{r['particle_steps_per_s']:>10.3g} {r['particle_sweeps_per_s']:>11.3g} "
+                     f"{r['wall_seconds_per_simulated_second']:>12.4g} {r['peak_rss_bytes_per_particle']:>10.0f}")
+    return "\n".join(lines)
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.5))
+    for case in dict.fromkeys(r["case"] for r in rows):
+        ok = [r for r in rows if r["case"] == case and "error" not in r]
+        n = [r["particles"] for r in ok]
+        a1.loglog(n, [r["particle_steps_per_s"] for r in ok], "o-", label=case)
+        a2.semilogx(n, [r["iterations_mean"] for r in ok], "o-", label=case)
+    a1.set_xlabel("liquid particles")
+    a1.set_ylabel("particle-steps / s")
+    a2.set_xlabel("liquid particles")
+    a2.set_ylabel("correction sweeps / step")
+    a1.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--particles", type=int, nargs="+", default=[10_000, 100_000, 1_000_000])
+    ap.add_argument("--cases", nargs="+", default=["dam-break", "hydrostatic"])
+    ap.add_argument("--steps", type=int, default=10, help="timed steps per row")
+    ap.add_argument("--json", type=Path, default=None, help="write the rows here")
+    ap.add_argument("--plot", type=Path, default=None, help="draw them here (PNG)")
+    args = ap.parse_args()
+    rows = []
+    for case in args.cases:
+        for n in args.particles:
+            rows.append(measure(case, n, args.steps))
+            print(table(rows[-1:]).splitlines()[-1], flush=True)
+    print()
+    print(table(rows))
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=2) + "\n")
+    if args.plot:
+        plot(rows, args.plot)
+
+
+if __name__ == "__main__":
+    main()
