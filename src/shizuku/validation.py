@@ -168,7 +168,7 @@ def select_checks(only=None) -> list:
     unknown = [k for k in only if k not in keys]
     if unknown:
         raise CaseError(f"validate --only: no check named {', '.join(map(repr, unknown))}; "
-                           f"the checks are {', '.join(keys)}")
+                        f"the checks are {', '.join(keys)}")
     return [fn for fn in CHECKS if check_key(fn) in only]
 
 
