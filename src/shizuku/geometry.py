@@ -90,9 +90,9 @@ def push_out_of_walls(walls, x: np.ndarray, t: float) -> int:
     a container into its inside); the nearest one inside none of ``walls`` is taken.  So a point
     leaves by the face it came through unless another wall closes that face: where the tank's side
     wall stands on the slope's top edge a point can be in both, and the tank's own nearest free exit
-    is across its wall (1.5 mm, measured on the film: 10 m/s through the velocity update) while the
-    slope's surface is 0.04 mm away.  A last resort after the position correction; returns the
-    number of points moved."""
+    is across its wall (1.5 mm, measured on the film) while the slope's surface is 0.04 mm away.
+    A last resort after the velocity update (:func:`stop_into_walls` takes the velocity into the
+    wall); returns the number of points moved."""
     inside = np.stack([w.inside(x, t) for w in walls]) if walls else np.zeros((0, x.shape[0]), bool)
     bad = np.flatnonzero(inside.any(axis=0))
     if bad.size == 0:
@@ -120,6 +120,19 @@ def push_out_of_walls(walls, x: np.ndarray, t: float) -> int:
             break
     x[bad] = cands[chosen, cols]
     return int(bad.size)
+
+
+def stop_into_walls(v: np.ndarray, moved: np.ndarray) -> np.ndarray:
+    """The velocities ``v`` of points the guard moved by ``moved`` (zero rows: not moved) without
+    their component back into the wall: v - min(v.n, 0) n, n = moved/|moved| (the way out).  The
+    particle keeps its tangential motion and any motion away from the wall; an inelastic stop."""
+    d = np.linalg.norm(moved, axis=1)
+    rows = np.flatnonzero(d > 0.0)
+    if rows.size:
+        n = moved[rows] / d[rows, None]
+        vn = np.einsum("ij,ij->i", v[rows], n)
+        v[rows] -= np.minimum(vn, 0.0)[:, None] * n
+    return v
 
 
 FACES = ("-x", "+x", "-y", "+y", "-z", "+z")   # face 2 k + side of axis k (side 0: below lo, 1: above hi)

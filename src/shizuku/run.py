@@ -401,9 +401,11 @@ class Simulation:
         # a wall (walls.liquid_next_to_walls, found at each rebuild; the phase may have changed since)
         liq = self._guard_rows[s.phase[self._guard_rows] == LIQUID]
         x = s.x[liq]
+        x0 = x.copy()
         moved = geometry.push_out_of_walls(self.walls, x, self.t)
         if moved:
             s.x[liq] = x
+            s.v[liq] = geometry.stop_into_walls(s.v[liq], x - x0)
             self.stats.wall_guard_corrections += int(moved)   # (checkpointed)
         return int(moved)
 

@@ -298,8 +298,8 @@ def viscous_term(st: Step) -> None:
 
 def position_correction(st: Step) -> None:
     """Stage 3, eq. (1)-(2): iterate until the density is uniform.  Reads x, m, rho, p, p_floor;
-    writes x, rho, p, ws.x_pred, the correction's scratch, ws.omega; then the wall guard (and
-    p_capillary with the laplace-pressure model)."""
+    writes x, rho, p, ws.x_pred, the correction's scratch, ws.omega (and p_capillary with the
+    laplace-pressure model)."""
     ws, par = st.ws, st.par
     ws.x_pred[:] = st.s.x
     sweeps, err, ok, omega, last, last_drift = pressure_correction.correct_positions(
@@ -308,7 +308,6 @@ def position_correction(st: Step) -> None:
     st.lists.after_correction(last, last_drift)
     ws.omega = omega * pressure_correction.OMEGA_RECOVER   # a lowered relaxation regrows step by step
     st.info = StepInfo(sweeps, err, ok, st.viscous_work)
-    st.pushed = st.guard(st.s) if st.guard is not None else 0
     if st.tension is not None:   # P = P_dyn + this step's Laplace pressure (laplace-pressure model)
         st.tension.join(st.s)
 
@@ -316,6 +315,14 @@ def position_correction(st: Step) -> None:
 def velocity_update(st: Step) -> None:
     """Stage 4: v = v** + (r_corrected - r**) / dt.  Reads x, ws.x_pred; writes v."""
     _velocity_update(st.s.v, st.s.x, st.ws.x_pred, st.s.phase, st.dt)
+
+
+def wall_guard(st: Step) -> None:
+    """Stage 4b, the last resort: a liquid particle the correction left inside a wall's solid is
+    moved to the nearest free exit, and loses the part of its velocity that points back into the
+    wall (after the velocity update, so the move itself is no velocity: a push of 0.1 mm in a
+    step of 0.2 ms would otherwise throw the particle off at 0.5 m/s).  Reads x, v; writes x, v."""
+    st.pushed = st.guard(st.s) if st.guard is not None else 0
 
 
 def particle_shifting(st: Step) -> None:
@@ -344,6 +351,7 @@ PIPELINE = (
     ("viscous term", viscous_term),
     ("position correction", position_correction),
     ("velocity update", velocity_update),
+    ("wall guard", wall_guard),
     ("shifting", particle_shifting),
     ("heat and phase change", heat_and_phase),
 )
@@ -355,8 +363,9 @@ def advance(s: ParticleState, nl, par: Params, dt: float, ws: Workspace, guard=N
 
     ``tension``: a :class:`physics.surface_tension.SurfaceTension`, or None for no surface tension.
     ``heat``: a :class:`physics.heat.HeatTransfer`, or None for no heat transfer.
-    ``guard(state)``: optional non-penetration guard applied to the corrected positions before the
-    velocity update (walls push back particles that entered them); returns how many it moved.
+    ``guard(state)``: optional non-penetration guard applied after the velocity update (walls
+    push back particles that entered them, and take their velocity into the wall); returns how
+    many it moved.
     ``timer``: a dict that receives each stage's wall time [s], added to what it holds."""
     restart = pressure_correction.restart_depth(par.warm_start_region) if par.solver.warm_start else None
     st = Step(s, par, ws, Lists(nl, par.kernel.h, par.kernel.box), dt, tension, heat, guard, restart)

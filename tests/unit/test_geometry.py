@@ -205,3 +205,25 @@ def test_box_inside_equals_the_masks():
             assert np.array_equal(w.inside(x, t, rows=rows), ref & rows), (wall, t)
     with pytest.raises(ValueError, match="one flag per point"):
         w.inside(x, 0.0, rows=rows[:-1])
+
+
+def test_guard_stops_the_motion_into_the_wall_only():
+    """stop_into_walls: a moved point loses the velocity component opposite to its move (back
+    into the wall) and keeps its tangential part; a point moving away and an unmoved point keep
+    their velocity; the kinetic energy never grows."""
+    rng = np.random.default_rng(3)
+    v = rng.normal(size=(200, 3))
+    moved = rng.normal(size=(200, 3)) * 1e-5
+    moved[::4] = 0.0                                   # not moved
+    before = v.copy()
+    out = geometry.stop_into_walls(v.copy(), moved)
+    d = np.linalg.norm(moved, axis=1)
+    n = np.where(d[:, None] > 0, moved / np.maximum(d, 1e-300)[:, None], 0.0)
+    vn_before = np.einsum("ij,ij->i", before, n)
+    vn_after = np.einsum("ij,ij->i", out, n)
+    into = (d > 0) & (vn_before < 0)
+    assert np.allclose(vn_after[into], 0.0, atol=1e-12)
+    tangential = lambda w: w - np.einsum("ij,ij->i", w, n)[:, None] * n   # noqa: E731
+    assert np.allclose(tangential(out), tangential(before))
+    assert np.array_equal(out[~into], before[~into])
+    assert np.all((out ** 2).sum(1) <= (before ** 2).sum(1) + 1e-12)
