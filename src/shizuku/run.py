@@ -178,6 +178,7 @@ class Simulation:
         self.next_output = 0.0
         self.stats = RunStats()
         self._interval = IntervalStats()
+        self._pushed = 0   # liquid particles the wall guard moved in the step being taken
         self.nl = None
         self.ws = None
         self.active = ActiveRegion()   # the head of the state that the lists cover (rebuild)
@@ -406,7 +407,7 @@ class Simulation:
         if moved:
             s.x[liq] = x
             s.v[liq] = geometry.stop_into_walls(s.v[liq], x - x0)
-            self.stats.wall_guard_corrections += int(moved)   # (checkpointed)
+            self._pushed += int(moved)   # counted once the step is accepted (do_step)
         return int(moved)
 
     def _fail(self, what: str, which: np.ndarray) -> None:
@@ -451,6 +452,7 @@ class Simulation:
         backup = {k: getattr(s, k)[:na].copy() for k in changed}
         held = self.openings.held(self._head()) if self.openings else None
         self.dt_tried = dt
+        self._pushed = 0
         info = self._advance(dt, heat=True)
         if held is not None:
             self.openings.hold(s, held, backup["x"], self.t, self.t + dt)
@@ -471,6 +473,8 @@ class Simulation:
         self.dt_last = dt
         st.add_step(info)
         self._interval.add_step(info)
+        st.wall_guard_corrections += self._pushed      # (checkpointed)
+        self._interval.guard_moves += self._pushed
         if held is not None:
             self._open()
         if not info.converged and st.consecutive_nonconverged == 1:
@@ -548,6 +552,7 @@ class Simulation:
             "n_liquid": int(liq.sum()), "n_solid": int((s.phase == SOLID).sum()), "n_wall": int((s.phase == WALL).sum()),
             "step": self.step, "iterations_mean": iv.sweeps_mean,
             "iterations_max": iv.sweeps_max, "nonconverged_steps": iv.nonconv, "retries": iv.retries,
+            "wall_guard_per_step": iv.guard_moves / iv.steps if iv.steps else 0.0,
             "dt_limit": self.lim_name,
             **{f"dt_{k}": float(self.lims[k]) for k in timestep.REPORTED},
             "velocity_max": timestep.max_speed(v),

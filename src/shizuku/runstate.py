@@ -27,7 +27,7 @@ class RunStats:
     consecutive_nonconverged: int = 0    # such steps in a row, up to the last
     wall_time: float = 0.0               # wall seconds of stepping [s]
     removed: int = 0                     # particles removed on leaving the domain
-    wall_guard_corrections: int = 0      # particles the wall guard pushed out of walls
+    wall_guard_corrections: int = 0      # liquid particles the wall guard pushed out of walls (accepted steps)
     viscous_dissipation: float = 0.0     # kinetic energy the viscous term has taken from the liquid [J]
     retries: int = 0                     # failed steps taken again with a smaller dt (time.retries)
     inlet_layers: list = field(default_factory=list)   # layers each inlet has made (openings.py)
@@ -79,6 +79,7 @@ class IntervalStats:
     retries: int = 0
     start: float = 0.0          # simulated time the interval began [s]
     inlet_mass: float = 0.0     # liquid released by the inlets in it [kg]
+    guard_moves: int = 0        # liquid particles the wall guard moved in its steps
 
     def add_step(self, info) -> None:
         self.sweeps += info.sweeps

@@ -227,3 +227,31 @@ def test_guard_stops_the_motion_into_the_wall_only():
     assert np.allclose(tangential(out), tangential(before))
     assert np.array_equal(out[~into], before[~into])
     assert np.all((out ** 2).sum(1) <= (before ** 2).sum(1) + 1e-12)
+
+
+def test_guard_moves_are_counted_per_accepted_step():
+    """A liquid particle put 0.2 dx into the tank's floor is moved out by the guard within the
+    step, keeps no velocity into the floor, and the move is counted in the run's total and the
+    diagnostics row (wall_guard_per_step)."""
+    import importlib
+
+    run = importlib.import_module("shizuku.run")
+    cfg = _tank(open=["+z"])
+    sim = run.Simulation(cfg, None, log=lambda *a: None)
+    sim.initialise()
+    sim.next_output = 1.0
+    s = sim.state
+    liq = np.flatnonzero(s.phase == 0)
+    a = liq[np.argmin(np.linalg.norm(s.x[liq] - [1.5e-3, 1.5e-3, 0.5e-3], axis=1))]   # mid-floor
+    pid = s.id[a]
+    s.x[a, 2] = -2e-4
+    s.v[a] = [0.01, 0.0, -0.05]
+    assert sim.walls[0].inside(s.x[a:a + 1], 0.0)[0]
+    sim.do_step(1.0)
+    s = sim.state
+    b = np.flatnonzero(s.id == pid)[0]
+    assert not sim.walls[0].inside(s.x[b:b + 1], sim.t)[0]
+    assert s.v[b, 2] >= 0.0                        # nothing left of its motion into the floor
+    moved = sim.stats.wall_guard_corrections
+    assert moved >= 1 and sim._interval.guard_moves == moved
+    assert sim.diag_row()["wall_guard_per_step"] == moved / 1
