@@ -255,3 +255,15 @@ def test_guard_moves_are_counted_per_accepted_step():
     moved = sim.stats.wall_guard_corrections
     assert moved >= 1 and sim._interval.guard_moves == moved
     assert sim.diag_row()["wall_guard_per_step"] == moved / 1
+
+
+def test_guard_rows_keep_solids_that_may_melt():
+    """The rows the guard tests are found at each rebuild; a solid beside a wall there can melt
+    before the next one, so solid rows with a wall neighbour are kept (the guard itself moves only
+    what is liquid when it runs), wall rows and rows without a wall neighbour are not."""
+    from shizuku.physics import walls
+    from shizuku.state import LIQUID, SOLID
+
+    phase = np.array([LIQUID, SOLID, WALL, LIQUID, SOLID], np.int8)
+    wall_rows = np.array([True, True, False, False, False])
+    assert walls.liquid_next_to_walls(phase, wall_rows).tolist() == [0, 1]

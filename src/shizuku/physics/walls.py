@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..kernels import separation, w
-from ..state import LIQUID, SOLID
+from ..state import LIQUID, SOLID, WALL
 
 
 @njit(inline="always", fastmath=True, cache=True)
@@ -131,13 +131,16 @@ def liquid_beside_walls(phase, start, nbr, widx, out, wall_rows=None):
 
 
 def liquid_next_to_walls(phase, wall_rows):
-    """Indices of the liquid particles with a wall particle (of a geometric wall, not a solidified
-    one) in their neighbour list: ``wall_rows`` as the lists' build found them
+    """Indices of the liquid and solid particles with a wall particle (of a geometric wall, not a
+    solidified one) in their neighbour list: ``wall_rows`` as the lists' build found them
     (neighbors.NeighborList.wall_rows, at the same phases).  A point inside a wall's solid region
     lies within sqrt(3)/2 dx of one of the wall's particles, which fill it on a lattice, so while
-    the lists hold every pair within 2h only these liquid particles can have entered a wall: the
-    non-penetration guard (geometry.push_out_of_walls, run twice a step) tests them alone."""
-    return np.flatnonzero(wall_rows & (phase == LIQUID))
+    the lists hold every pair within 2h only these particles can have entered a wall: the
+    non-penetration guard (geometry.push_out_of_walls, run twice a step) tests those of them that
+    are liquid at the time.  The solid ones are kept because a solid next to a warm wall can melt
+    before the next rebuild (the film's tank floor at 80 degC beside the 10 degC slope) and then
+    moves as liquid."""
+    return np.flatnonzero(wall_rows & (phase != WALL))
 
 
 def near_walls(phase, start, nbr):
