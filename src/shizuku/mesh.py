@@ -1,8 +1,8 @@
 """Walls and liquid bodies from closed triangle meshes (``shape = "mesh"``: STL, OBJ or PLY).
 
 Two well-kept libraries do the geometry, both in the ``mesh`` extra (``pip install
-'shizuku[mesh]'``): trimesh reads the file (STL, OBJ, PLY; it merges an STL's repeated vertices)
-and says whether the surface is closed; libigl's ``signed_distance`` (an AABB tree in C++) gives
+'shizuku[mesh]'``): trimesh reads the file (STL, OBJ, PLY; it merges an STL's repeated vertices),
+says whether the surface is closed and gives its triangles one orientation where they have not; libigl's ``signed_distance`` (an AABB tree in C++) gives
 the signed distance and closest point of many points at once, some 14 times faster here than
 trimesh's own query, which decides set-up time for fine lattices.
 
@@ -68,6 +68,11 @@ def _read(path: str, key: str) -> tuple[np.ndarray, np.ndarray]:
         raise CaseError(f"{key} = {path!r} is not a closed surface ({len(m.faces)} triangles; some edges belong to "
                         "one triangle only): inside and outside are not defined. Close the mesh (e.g. fill its holes "
                         "in the program that made it) and export it again.")
+    if not m.is_winding_consistent:   # some triangles face in, some out: orient them all alike
+        m.fix_normals()
+    if not m.is_winding_consistent:
+        raise CaseError(f"{key} = {path!r}: its triangles cannot be given one orientation (a closed surface that "
+                        "is not orientable, or one that crosses itself), so inside and outside are not defined.")
     if m.volume < 0:
         m.invert()
     return np.ascontiguousarray(m.vertices, float), np.ascontiguousarray(m.faces, np.int64)
@@ -191,6 +196,36 @@ def _trilinear(x, origin, h, values, far):
     return d, g
 
 
+@njit(cache=True)
+def _certain_sign(x, origin, h, values, out):
+    """out_i = +1 where the exact depth at x_i is certainly positive, -1 where it is certainly
+    negative, 0 where the grid cannot tell: the depth is a signed distance, so 1-Lipschitz, and
+    the node values are exact, so d(x) lies within [max_k (d_k - |x - v_k|), min_k (d_k + |x - v_k|)]
+    over the 8 nodes v_k of x's cell.  Points off the grid get 0."""
+    nx, ny, nz = values.shape
+    for i in range(x.shape[0]):
+        u = (x[i, 0] - origin[0]) / h
+        v = (x[i, 1] - origin[1]) / h
+        w = (x[i, 2] - origin[2]) / h
+        i0, j0, k0 = int(math.floor(u)), int(math.floor(v)), int(math.floor(w))
+        out[i] = 0
+        if i0 < 0 or j0 < 0 or k0 < 0 or i0 + 1 >= nx or j0 + 1 >= ny or k0 + 1 >= nz:
+            continue
+        lo = -math.inf
+        hi = math.inf
+        for di in range(2):
+            for dj in range(2):
+                for dk in range(2):
+                    r = h * math.sqrt((u - i0 - di) ** 2 + (v - j0 - dj) ** 2 + (w - k0 - dk) ** 2)
+                    dv = values[i0 + di, j0 + dj, k0 + dk]
+                    lo = max(lo, dv - r)
+                    hi = min(hi, dv + r)
+        if lo > 0.0:
+            out[i] = 1
+        elif hi < 0.0:
+            out[i] = -1
+
+
 class MeshWall:
     """A wall whose solid lies on one side of a closed mesh: inside it (``liquid_side =
     "outside"``: an object, a substrate) or around it (``"inside"``: a container, a mould).  Wall
@@ -235,10 +270,12 @@ class MeshWall:
 
     CURVED = 1e-3   # [dx] the interpolant's miss at a cell centre beyond which the cell is asked exactly
 
-    def depth_at(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def depth_at(self, x: np.ndarray, sign_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Depth into the solid [m] (negative on the liquid's side; -inf off the grid) and its
         gradient at the points ``x``: the grid interpolated, or in a curved cell within a dx of
-        the surface the mesh's own signed distance and closest point (libigl)."""
+        the surface the mesh's own signed distance and closest point (libigl).  ``sign_only``:
+        only the sign of the depth is wanted, so the mesh is not asked where the grid's exact
+        node values already fix it (:func:`_certain_sign`)."""
         x = np.ascontiguousarray((x - self.shift) @ self.R if self.local else x, float)
         d, g = _trilinear(x, self.origin, self.dx, self.depth, -math.inf)
         cell = np.floor((x - self.origin) / self.dx).astype(np.int64)
@@ -247,6 +284,12 @@ class MeshWall:
         ask = np.flatnonzero(ok)
         if ask.size:
             ask = ask[self.curved[tuple(cell[ask].T)]]
+        if ask.size and sign_only:
+            known = np.empty(ask.size, np.int8)
+            _certain_sign(x[ask], self.origin, self.dx, self.depth, known)
+            sure = ask[known != 0]   # the interpolant's magnitude with the certain sign
+            d[sure] = known[known != 0] * np.maximum(np.abs(d[sure]), 1e-12 * self.dx)
+            ask = ask[known == 0]
         if ask.size:
             _, igl = _need()
             s, _, c, _ = igl.signed_distance(x[ask], self.v, self.f)
@@ -277,7 +320,7 @@ class MeshWall:
             out = np.zeros(x.shape[0], np.bool_)
             out[rows] = self.inside(x[rows], t)
             return out
-        return self.depth_at(x)[0] > 0.0
+        return self.depth_at(x, sign_only=True)[0] > 0.0
 
     NEWTON = 6   # steps onto the interpolated surface (one where it is flat)
 

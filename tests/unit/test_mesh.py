@@ -225,3 +225,32 @@ def test_a_rotated_slab_mesh_is_the_tilted_plane_wall(tmp_path):
     clear &= d > -1.2e-3                       # within the plane wall's three layers (1.5 mm)
     assert clear.sum() > 1000
     assert np.array_equal(wm.inside(x, 0.0)[clear], wp.inside(x, 0.0)[clear])
+
+
+def test_inside_is_the_exact_side_near_grooves(tmp_path):
+    """MeshWall.inside answers from the depth grid where its exact node values fix the sign (the
+    depth is 1-Lipschitz) and asks the mesh elsewhere: on a grooved slab (docs/make_meshes.py's,
+    small), tilted, it agrees with libigl's own signed distance at points crowded round the
+    grooves' edges and corners, as the plain query does.  The slab is written as grooved_slab
+    makes it, its triangles not all facing out: the reader orients them (trimesh.fix_normals)."""
+    import importlib.util
+    from pathlib import Path
+
+    from shizuku import mesh
+
+    spec = importlib.util.spec_from_file_location("make_meshes", Path(__file__).parents[2] / "docs" / "make_meshes.py")
+    make = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(make)
+    v, f = make.grooved_slab(12.0, 8.0, 3.0, 4.0, 2.0, 1.0)
+    trimesh.Trimesh(v, f, process=True).export(tmp_path / "grooves_mm.stl")
+    cfg = _cfg(wall=[{"shape": "mesh", "file": str(tmp_path / "grooves_mm.stl"), "scale": 1e-3,
+                      "rotate_deg": [0.0, 19.5, 0.0]}], numerics={"dx": 0.5e-3},
+               body=[{"shape": "box", "lo": [4e-3, -1e-3, 2e-3], "hi": [6e-3, 1e-3, 3e-3]}])
+    w = geometry.build_walls(cfg)[0]
+    rng = np.random.default_rng(5)
+    local = rng.uniform([0.5e-3, -4e-3, -1.6e-3], [11.5e-3, 4e-3, 0.6e-3], (20000, 3))
+    x = local @ w.R.T + w.shift
+    exact = w.sign * mesh.signed_distance(local, w.v, w.f) > 0.0
+    assert 0.2 < exact.mean() < 0.8
+    assert np.array_equal(w.inside(x, 0.0), exact)
+    assert np.array_equal(w.depth_at(x)[0] > 0.0, exact)
