@@ -3,8 +3,9 @@
 Two well-kept libraries do the geometry, both in the ``mesh`` extra (``pip install
 'shizuku[mesh]'``): trimesh reads the file (STL, OBJ, PLY; it merges an STL's repeated vertices),
 says whether the surface is closed and gives its triangles one orientation where they have not;
-libigl's ``signed_distance`` (an AABB tree in C++) gives the signed distance and closest point of many points at once, some 14 times faster here than
-trimesh's own query, which decides set-up time for fine lattices.
+libigl's ``signed_distance`` (an AABB tree in C++) gives the signed distance and closest point of
+many points at once, some 14 times faster here than trimesh's own query, which decides set-up
+time for fine lattices.
 
 A mesh is read once per case and transformed (``scale``, then ``rotate_deg`` about x, y and z in
 that order, then ``translate``).  A body is the lattice of cell centres (i + 1/2) dx inside it.  A
