@@ -48,6 +48,10 @@ CASES = {"poiseuille": ARGS,
          "static-droplet": ["--set", "case.end_time=0.2", "--set", "case.output_interval=0.01"]}
 
 
+# the warm-up run: one output interval of the case
+WARM_UP = {"poiseuille": ["--set", "case.end_time=0.0125"], "static-droplet": ["--set", "case.end_time=0.01"]}
+
+
 # the signals sent, in turn, to the run and to each of its resumptions: the drop gets both, so
 # that one reference serves a resume from a SIGKILL (the last output row's checkpoint) and from a
 # SIGTERM (a checkpoint written mid-interval)
@@ -61,8 +65,9 @@ def test_a_signal_and_resume_equals_uninterrupted(tmp_path, case):
     # a first run of the same case compiles and caches every kernel it reaches, so that the
     # reference and the killed runs all load the same machine code (a kernel compiled in the
     # running process is optimised differently from the cached one and differs in the last
-    # bits: numba #10617, tests/robustness/test_thread_determinism.py)
-    subprocess.run(_cli("run", case, "--out", str(tmp_path / "warm-up"), "--quiet", *args), check=True)
+    # bits: numba #10617, tests/robustness/test_thread_determinism.py); its first output interval
+    # reaches them all (a step, a row, a frame and a checkpoint)
+    subprocess.run(_cli("run", case, "--out", str(tmp_path / "warm-up"), "--quiet", *args, *WARM_UP[case]), check=True)
     ref = tmp_path / "ref"
     subprocess.run(_cli("run", case, "--out", str(ref), "--quiet", *args), check=True)
     out = tmp_path / "killed"
