@@ -385,6 +385,7 @@ class Simulation:
                      f"x = ({s.x[a, 0]:.4g}, {s.x[a, 1]:.4g}, {s.x[a, 2]:.4g}) m")
         keep = np.ones(s.n, bool)
         keep[which] = False
+        self._count_enthalpy_out(which)
         s.keep(keep)
         self.stats.removed += int(which.size)
         self.rebuild()
@@ -398,10 +399,17 @@ class Simulation:
             return
         s = self.state
         if remove is not None:
+            self._count_enthalpy_out(np.flatnonzero(remove))
             s.keep(~remove)
         if block is not None:
             s.append(block)
         self.rebuild()
+
+    def _count_enthalpy_out(self, rows: np.ndarray) -> None:
+        """The enthalpy m h of the liquid about to be removed (rows), for the heat balance."""
+        if self.heat is not None:
+            s = self.state
+            self.stats.enthalpy_out += float(np.sum(s.m[rows] * s.enthalpy[rows]))
 
     def _guard(self, s: ParticleState) -> int:
         # s: the active head (_advance); only the liquid with a wall in its list can have entered
@@ -581,11 +589,26 @@ class Simulation:
         mat = s.phase != WALL
         liq = s.phase == LIQUID
         n_mat = int(mat.sum())
-        return {"total_enthalpy": float(np.sum(s.m[mat] * s.enthalpy[mat])),
+        total = float(np.sum(s.m[mat] * s.enthalpy[mat]))
+        st = self.stats
+        q = list(st.wall_heat) + [0.0] * (len(self.cfg.wall) - len(st.wall_heat))
+        return {"total_enthalpy": total,
                 "solid_fraction": float((s.phase == SOLID).sum() / n_mat) if n_mat else 0.0,
                 "temperature_min": float(s.T[mat].min()) if n_mat else math.nan,
                 "temperature_max": float(s.T[mat].max()) if n_mat else math.nan,
-                "temperature_mean_liquid": float(np.mean(s.T[liq])) if liq.any() else math.nan}
+                "temperature_mean_liquid": float(np.mean(s.T[liq])) if liq.any() else math.nan,
+                **{f"heat_from_wall_{i}": qi for i, qi in enumerate(q)},
+                "heat_from_walls": float(sum(q)), "enthalpy_out": st.enthalpy_out,
+                "enthalpy_balance": self._enthalpy_balance(total, sum(q))}
+
+    def _enthalpy_balance(self, total: float, heat_in: float) -> float:
+        """H - H(0) - (heat from the walls) + (enthalpy removed) [J]: 0 to round-off where conduction
+        conserves energy; NaN with inlets (their buffers are held at the inlet's temperature, a
+        supply this balance does not count) and before the initial enthalpy is known."""
+        e0 = self.initial.get("total_enthalpy", math.nan) if self.initial else math.nan
+        if self.openings and self.openings.inlets:
+            return math.nan
+        return total - e0 - heat_in + self.stats.enthalpy_out
 
     @property
     def frame(self) -> int:
@@ -708,7 +731,9 @@ class Simulation:
             e0 = self.initial.get("total_enthalpy", math.nan)
             out.update({"solid_fraction": row["solid_fraction"], "total_enthalpy": row["total_enthalpy"],
                         "total_enthalpy_initial": e0,
-                        "enthalpy_change": (row["total_enthalpy"] - e0) / abs(e0) if e0 else math.nan})
+                        "enthalpy_change": (row["total_enthalpy"] - e0) / abs(e0) if e0 else math.nan,
+                        "heat_from_walls": row["heat_from_walls"], "enthalpy_out": row["enthalpy_out"],
+                        "enthalpy_balance_error": row["enthalpy_balance"] / abs(e0) if e0 else math.nan})
         if self.openings:
             out.update(self.openings.summary(self.t, st))
         out.update(analysis.analyse(self.cfg, s, self.t, _diag_columns(self), self.initial))

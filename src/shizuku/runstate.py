@@ -35,12 +35,17 @@ class RunStats:
     inlet_mass_exact: str = "0"          # liquid the inlets have released into the run [kg], an exact fraction
     outlet_mass_exact: str = "0"         # liquid the outlets have taken out [kg], the same (openings.exact_mass)
     next_id: int = 0                     # the id of the next particle an inlet makes
+    wall_heat: list = field(default_factory=list)   # heat each wall has given the liquid and solid [J] (heat on)
+    enthalpy_out: float = 0.0            # enthalpy m h of the liquid removed (domain exits, outlets) [J]
 
     def add_step(self, info) -> None:
         """Count one step's step.StepInfo."""
         self.sweeps_total += info.sweeps
         self.steps_total += 1
         self.viscous_dissipation -= info.viscous_work
+        if info.wall_heat is not None:
+            q = list(self.wall_heat) + [0.0] * (len(info.wall_heat) - len(self.wall_heat))
+            self.wall_heat = [a + float(b) for a, b in zip(q, info.wall_heat)]
         if info.converged:
             self.density_error_max = max(self.density_error_max, info.density_error)
             self.consecutive_nonconverged = 0

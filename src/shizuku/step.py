@@ -75,6 +75,7 @@ class StepInfo:
     density_error: float
     converged: bool
     viscous_work: float = 0.0   # the kinetic energy the viscous term added to the liquid (<= 0) [J]
+    wall_heat: np.ndarray | None = None   # heat each wall gave the liquid and solid (heat transfer on) [J]
 
 
 class Workspace:
@@ -358,9 +359,9 @@ def particle_shifting(st: Step) -> None:
 
 def heat_and_phase(st: Step) -> None:
     """Stages 6-7: eq. (3) at the new positions, then T and phase from the enthalpy.  Reads x, m,
-    rho, T, k, cp; writes enthalpy, T, phase, k, cp (and v of what froze)."""
+    rho, T, k, cp; writes enthalpy, T, phase, k, cp (and v of what froze), info.wall_heat."""
     if st.heat is not None:
-        st.heat.advance(st.s, st.lists.nl, st.par, st.dt)
+        st.info.wall_heat = st.heat.advance(st.s, st.lists.nl, st.par, st.dt)
 
 
 # the step, stage by stage, in the order of the paper's method (module docstring)

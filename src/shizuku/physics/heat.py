@@ -116,28 +116,30 @@ def ghost_temperature(F, T, wall_fixed, P, K, out):
 
 
 @njit(inline="always", fastmath=True, cache=True)
-def enthalpy_row(x, m, th, C, P, K, a, harmonic):
-    """dh_a/dt of eq. (3) over a's list (:func:`enthalpy_rate`; ``th``: :class:`Thermal`, ``C``:
-    :class:`Conductors`); ``harmonic``: the pair conductance :func:`conductance_harmonic`, else
-    :func:`conductance_paper` (a constant in each compiled loop)."""
+def pair_rate(x, m, th, C, K, a, b, harmonic):
+    """b's share of dh_a/dt in eq. (3) [W/kg] (``th``: :class:`Thermal`, ``C``: :class:`Conductors`);
+    ``harmonic``: the pair conductance :func:`conductance_harmonic`, else :func:`conductance_paper`
+    (a constant in each compiled loop)."""
     T, k, _, _ = th   # (locals, read only: records.py)
     rho_n, cap, dif, conducts = C
-    start, nbr = P
     h, _, _, sigma_v, box = K
-    rho_a = rho_n[a]
-    ka = k[a]
-    ta = T[a]
+    dx, dy, dz, r2 = separation(x, x, a, b, box)   # (no test of it: the gradient is 0 beyond the support)
+    if harmonic:
+        kab = conductance_harmonic(k[a], k[b])
+    else:
+        kab = conductance_paper(cap[a], dif[a], cap[b], dif[b])
+    # (every factor is finite for an adiabatic wall too: it drops out by its weight 0)
+    f = dw_over_r(np.sqrt(r2), h, sigma_v)
+    return conducts[b] * heat_pair(m[b], rho_n[a], rho_n[b], kab, r2, f, h) * (T[a] - T[b])
+
+
+@njit(inline="always", fastmath=True, cache=True)
+def enthalpy_row(x, m, th, C, P, K, a, harmonic):
+    """dh_a/dt of eq. (3) over a's list (:func:`enthalpy_rate`, :func:`pair_rate`)."""
+    start, nbr = P
     acc = 0.0
     for j in range(start[a], start[a + 1]):
-        b = nbr[j]
-        dx, dy, dz, r2 = separation(x, x, a, b, box)   # (no test of it: the gradient is 0 beyond the support)
-        if harmonic:
-            kab = conductance_harmonic(ka, k[b])
-        else:
-            kab = conductance_paper(cap[a], dif[a], cap[b], dif[b])
-        # (every factor is finite for an adiabatic wall too: it drops out by its weight 0)
-        f = dw_over_r(np.sqrt(r2), h, sigma_v)
-        acc += conducts[b] * heat_pair(m[b], rho_a, rho_n[b], kab, r2, f, h) * (ta - T[b])
+        acc += pair_rate(x, m, th, C, K, a, nbr[j], harmonic)
     return acc
 
 
@@ -183,12 +185,33 @@ _rate_harmonic = _rate_pass(True)
 def enthalpy_rate(F, th, P, idx, K, rho0, harmonic, out):
     """out_a = dh_a/dt [W/kg] for the liquid and solid particles ``idx`` (0 for walls), over the
     pairs ``P`` (records.Fields, Pairs, Kernel; ``th``: :class:`Thermal`, its T with the walls'
-    ghost values)."""
+    ghost values); returns the :class:`Conductors` it formed."""
     C = conductors(F, th, rho0, out)
     if harmonic:
         _rate_harmonic(F, th, C, P, idx, K, out)
     else:
         _rate_paper(F, th, C, P, idx, K, out)
+    return C
+
+
+@njit(cache=True)
+def wall_heat_rate(F, th, C, P, rows, tag, K, harmonic, n_walls):
+    """Heat flowing from each wall into the liquid and solid [W], by wall (a wall particle's tag
+    is -1 - its wall's index): the wall pairs' share of eq. (3), sum over the ``rows`` (liquid and
+    solid with a wall in their list) of m_a c_ab (T_a - T_b) over their wall neighbours b.  The
+    material's pairs exchange heat antisymmetrically, so this is the whole change of its
+    enthalpy (in one fixed order, the same bits on any number of threads)."""
+    x, _, m, _, _, _, phase = F   # (read only: records.py)
+    start, nbr = P
+    q = np.zeros(n_walls)
+    for i in range(rows.shape[0]):
+        a = rows[i]
+        for j in range(start[a], start[a + 1]):
+            b = nbr[j]
+            wall = -1 - tag[b]
+            if phase[b] == WALL and 0 <= wall < n_walls:
+                q[wall] += m[a] * pair_rate(x, m, th, C, K, a, b, harmonic)
+    return q
 
 
 @njit(parallel=True, fastmath=True, cache=True)
@@ -203,15 +226,22 @@ def integrate(enthalpy, rate, phase, dt):
 FORMS = Registry("heat-conduction form", {"paper": False, "Cleary1999": True}, aliases={"harmonic": "Cleary1999"})
 
 
-def conduct(form: str, s, nl, par, wall_fixed: np.ndarray, dt: float, work: np.ndarray, t_ghost: np.ndarray) -> None:
-    """Advance the enthalpy of every liquid and solid particle by dt of conduction (in place)."""
+def conduct(form: str, s, nl, par, wall_fixed: np.ndarray, dt: float, work: np.ndarray, t_ghost: np.ndarray,
+            n_walls: int) -> np.ndarray:
+    """Advance the enthalpy of every liquid and solid particle by dt of conduction (in place);
+    returns the heat each of the ``n_walls`` walls gave the material in it [J]
+    (:func:`wall_heat_rate`, at the step's start temperatures as the update)."""
     harmonic = FORMS[form]
     F = fields(s)
     P = pairs(nl)
     ghost_temperature(F, s.T, wall_fixed, P, par.kernel, t_ghost)
-    enthalpy_rate(F, Thermal(t_ghost, s.k, s.cp, wall_fixed), P, np.flatnonzero(s.phase != WALL), par.kernel,
-                  par.rho0, harmonic, work)
+    th = Thermal(t_ghost, s.k, s.cp, wall_fixed)
+    C = enthalpy_rate(F, th, P, np.flatnonzero(s.phase != WALL), par.kernel, par.rho0, harmonic, work)
+    material = s.phase != WALL
+    rows = np.flatnonzero(material & nl.wall_rows[:s.n]) if nl.wall_rows is not None else np.flatnonzero(material)
+    q = wall_heat_rate(F, th, C, P, rows, s.tag, par.kernel, harmonic, n_walls) * dt
     integrate(s.enthalpy, work, s.phase, dt)
+    return q
 
 
 def max_diffusivity(s, rho0: float) -> float:
@@ -255,13 +285,15 @@ class HeatTransfer:
         """The wall flags follow ParticleState.permute_head(order)."""
         self.wall_fixed[:order.shape[0]] = self.wall_fixed[:order.shape[0]][order]
 
-    def advance(self, s, nl, par, dt: float) -> None:
-        """Conduct for dt, then update temperatures and phases from the enthalpy (in place)."""
+    def advance(self, s, nl, par, dt: float) -> np.ndarray:
+        """Conduct for dt, then update temperatures and phases from the enthalpy (in place);
+        returns the heat each wall gave the liquid and solid in the step [J] (:func:`conduct`)."""
         n = s.n   # the whole state, or its active head (run.Simulation.do_step)
         if self.wall_fixed.shape[0] < n:
             self.reorder(s)
-        conduct(self.form, s, nl, par, self.wall_fixed[:n], dt, self.rate[:n], self.t_ghost[:n])
+        q = conduct(self.form, s, nl, par, self.wall_fixed[:n], dt, self.rate[:n], self.t_ghost[:n], self.fixed.size)
         self.update_phases(s)
+        return q
 
     def update_phases(self, s) -> None:
         if self.pc is None:
