@@ -63,3 +63,16 @@ def test_enthalpy_balance_with_liquid_leaving():
         assert s["heat_from_walls"] < 0.0          # the cold plate took heat from the block
         assert abs(s["enthalpy_balance_error"]) < 1e-12, (exit_by, s["enthalpy_balance_error"])
         assert np.all(np.abs(np.asarray(d["enthalpy_balance"], float)) < 1e-12 * abs(s["total_enthalpy_initial"]))
+
+
+def test_the_wall_heat_is_carried_over_a_resume(tmp_path):
+    """The heat from the walls is a running total: a run stopped at 20 s and resumed to 30 s has
+    the uninterrupted run's total and a balance at round-off."""
+    ref = shizuku.run(shizuku.load_case("conduction-slab", overrides={"case.end_time": 30.0}), out=None, threads=1)
+    out = tmp_path / "slab"
+    shizuku.run(shizuku.load_case("conduction-slab", overrides={"case.end_time": 20.0}), out=out, threads=1)
+    res = shizuku.resume(out, end_time=30.0, threads=1)
+    s, s0 = res.summary, ref.summary
+    assert s["time"] == s0["time"] and s["heat_from_walls"] < 0.0
+    assert abs(s["heat_from_walls"] / s0["heat_from_walls"] - 1.0) < 1e-12
+    assert abs(s["enthalpy_balance_error"]) < 1e-12
