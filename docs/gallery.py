@@ -41,8 +41,8 @@ PICTURES = {
     "heat-energy": ("Temperature", 500.0, "the insulated box: frozen, warm and hot liquid exchanging heat"),
     "nozzle-bead": ("Temperature", 0.08, "the bead at 0.08 s: frozen from the 20 degC plate up (blue), liquid "
                     "under the 300 degC nozzle"),
-    "film-grooves": ("Tag", 0.25, "0.25 s in, in bands of where the particles started: the "
-                     "released column running into the grooves"),
+    "film-grooves": ("Temperature", 4.0, "4 s in: the film stopped 227 mm down the slope (at 3 s), 93.5 % "
+                     "of it frozen, the rest liquid in the tank"),
     "drop-on-dome": ("Velocity", 0.004, "4 ms in: the drop spreading over the dome (grey: the wall particles "
                      "made from dome.stl)"),
 }
