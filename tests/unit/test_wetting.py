@@ -93,3 +93,54 @@ def test_contact_line_force_on_a_hemisphere(theta_e, outwards):
     # in the wall plane, radially out (theta_e < 90: spread) or in (theta_e > 90: pull back), on every particle
     assert np.all(a_r > 0) if outwards else np.all(a_r < 0)
     assert np.abs(a_z).max() < 0.05 * np.abs(a_r).mean()
+
+
+def test_fluid_interface_gradient_beside_a_wall():
+    """The surface force's colour gradient in contact-angle mode: the detection's own (walls
+    counted) away from walls; beside a wall the liquid's own gradient less its part along the wall
+    normal: 0 under a flat layer of liquid, and pair by pair the formula."""
+    from shizuku.config import config_from_tree
+    from shizuku.kernels import dw_dr_shape, w
+    from shizuku.physics import surface
+    from shizuku.run import Simulation
+    from shizuku.state import LIQUID
+
+    cfg = config_from_tree({
+        "case": {"name": "layer", "end_time": 0.01, "output_interval": 0.01},
+        "physics": {"gravity": [0, 0, 0]}, "numerics": {"dx": DX},
+        "surface_tension": {"coefficient": 0.07, "wetting": "contact-angle", "contact_angle_deg": 60.0},
+        "wall": [{"shape": "plane", "origin": [-1e-3, 0, 0], "length": 2e-3, "width": 2e-3}],
+        "body": [{"shape": "box", "lo": [-0.8e-3, -0.8e-3, 0.0], "hi": [0.8e-3, 0.8e-3, 0.8e-3]}]}, "test")
+    sim = Simulation(cfg, None)
+    sim.initialise()
+    s, ws, par = sim.state, sim.ws, sim.par
+    surface.detect(fields(s), pairs(sim.nl), None, par.kernel, par.rho0, ws.surface_fields())
+    liq = np.flatnonzero(s.phase == LIQUID)
+    g = sim.tension.wetting.surface_gradient(s, sim.nl, liq, par, ws.grad_c)
+    h = par.h
+    wall = s.x[s.phase != LIQUID]
+    near = np.array([np.min(np.linalg.norm(wall - s.x[a], axis=1)) < 2 * h for a in liq])
+    assert near.any() and (~near).any()
+    assert np.array_equal(g[liq[~near]], ws.grad_c[liq[~near]])
+    # under the layer's middle, beyond the reach of its sides (whose density is lower): nothing left
+    x = s.x[liq]
+    middle = near & (np.abs(x[:, 0]) < 0.8e-3 - 4 * h) & (np.abs(x[:, 1]) < 0.8e-3 - 4 * h)
+    scale = np.abs(ws.grad_c[liq]).max()
+    assert middle.sum() > 20 and np.abs(g[liq[middle]]).max() < 1e-9 * scale
+    # pair by pair, at the layer's edge (the gradient has a part along the wall there)
+    edge = liq[near & ~middle][:5]
+    K = par.kernel
+    for a in edge:
+        d = s.x[a] - s.x
+        r = np.linalg.norm(d, axis=1)
+        inside = (r < 2 * h) & (r > 0)
+        lq = inside & (s.phase == LIQUID)
+        wl = inside & (s.phase != LIQUID)
+        q = r[lq] / h
+        dwdr = dw_dr_shape(q, h) * K.sigma_g
+        grad = ((s.m[lq] / s.rho[lq] * dwdr / r[lq])[:, None] * d[lq]).sum(axis=0)
+        wt = np.array([w(ri, h, K.sigma) for ri in r[wl]])
+        nw = (wt[:, None] * d[wl]).sum(axis=0)
+        nw /= np.linalg.norm(nw)
+        expect = grad - (grad @ nw) * nw
+        assert np.allclose(g[a], expect, rtol=1e-9, atol=1e-9 * scale), (g[a], expect)

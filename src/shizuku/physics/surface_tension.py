@@ -27,7 +27,8 @@ so a particle sticking out by delta is pushed back with gamma 4 delta / dx^2.
 
 Wetting (wetting.py): wall and solid particles are counted as liquid in C and in the surface
 detection, so a liquid touching a wall has no free surface there ('perfect', the paper's
-choice); 'contact-angle' adds Young's unbalanced force at the contact line.
+choice); 'contact-angle' adds Young's unbalanced force at the contact line, and beside a wall
+takes the liquid's own grad C, along the wall (wetting.fluid_interface_gradient).
 """
 
 from __future__ import annotations
@@ -302,7 +303,10 @@ class SurfaceTension:
             self.kappa_band = np.zeros(s.n)
         # (the band below the surface: the liquid within 2h of a surface particle)
         shell = ws.liquid[ws.band[ws.liquid] <= 1]
-        cv = Curvature(self.kappa, is_surf, self.kappa_bump, ws.grad_c)
+        # contact-angle wetting: the liquid's own gradient beside walls (wetting.fluid_interface_gradient)
+        grad_c = (self.wetting.surface_gradient(s, near, shell, par, ws.grad_c) if self.wetting is not None
+                  else ws.grad_c)
+        cv = Curvature(self.kappa, is_surf, self.kappa_bump, grad_c)
         csf_acceleration(fields(s), near, shell, par.kernel, cv, self.gamma, self.s0, self.kappa_band, ws.a_tension)
         if self.tension:
             tension_floor(s.phase, ws.band, self.kappa_band, self.gamma, ws.p_floor)
