@@ -591,7 +591,7 @@ class Simulation:
         n_mat = int(mat.sum())
         total = float(np.sum(s.m[mat] * s.enthalpy[mat]))
         st = self.stats
-        q = list(st.wall_heat) + [0.0] * (len(self.cfg.wall) - len(st.wall_heat))
+        q = st.heat_by_wall(len(self.cfg.wall))
         return {"total_enthalpy": total,
                 "solid_fraction": float((s.phase == SOLID).sum() / n_mat) if n_mat else 0.0,
                 "temperature_min": float(s.T[mat].min()) if n_mat else math.nan,

@@ -44,14 +44,17 @@ class RunStats:
         self.steps_total += 1
         self.viscous_dissipation -= info.viscous_work
         if info.wall_heat is not None:
-            q = list(self.wall_heat) + [0.0] * (len(info.wall_heat) - len(self.wall_heat))
-            self.wall_heat = [a + float(b) for a, b in zip(q, info.wall_heat)]
+            self.wall_heat = [a + float(b) for a, b in zip(self.heat_by_wall(len(info.wall_heat)), info.wall_heat)]
         if info.converged:
             self.density_error_max = max(self.density_error_max, info.density_error)
             self.consecutive_nonconverged = 0
         else:
             self.nonconverged_total += 1
             self.consecutive_nonconverged += 1
+
+    def heat_by_wall(self, n: int) -> list:
+        """:attr:`wall_heat` for ``n`` walls [J] (0 for a wall before the first step with heat)."""
+        return list(self.wall_heat) + [0.0] * (n - len(self.wall_heat))
 
     @property
     def inlet_mass(self) -> float:

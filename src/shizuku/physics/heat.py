@@ -236,9 +236,10 @@ def conduct(form: str, s, nl, par, wall_fixed: np.ndarray, dt: float, work: np.n
     P = pairs(nl)
     ghost_temperature(F, s.T, wall_fixed, P, par.kernel, t_ghost)
     th = Thermal(t_ghost, s.k, s.cp, wall_fixed)
-    C = enthalpy_rate(F, th, P, np.flatnonzero(s.phase != WALL), par.kernel, par.rho0, harmonic, work)
     material = s.phase != WALL
-    rows = np.flatnonzero(material & nl.wall_rows[:s.n]) if nl.wall_rows is not None else np.flatnonzero(material)
+    idx = np.flatnonzero(material)
+    C = enthalpy_rate(F, th, P, idx, par.kernel, par.rho0, harmonic, work)
+    rows = np.flatnonzero(material & nl.wall_rows[:s.n]) if nl.wall_rows is not None else idx
     q = wall_heat_rate(F, th, C, P, rows, s.tag, par.kernel, harmonic, n_walls) * dt
     integrate(s.enthalpy, work, s.phase, dt)
     return q

@@ -303,9 +303,10 @@ class SurfaceTension:
             self.kappa_band = np.zeros(s.n)
         # (the band below the surface: the liquid within 2h of a surface particle)
         shell = ws.liquid[ws.band[ws.liquid] <= 1]
-        # contact-angle wetting: the liquid's own gradient beside walls (wetting.fluid_interface_gradient)
-        grad_c = (self.wetting.surface_gradient(s, near, shell, par, ws.grad_c) if self.wetting is not None
-                  else ws.grad_c)
+        # contact-angle wetting: the liquid's own gradient beside walls (wetting.fluid_interface_gradient),
+        # over the band's particles with a wall or solid in their lists (ws.beside_walls)
+        grad_c = (self.wetting.surface_gradient(s, near, shell[ws.beside_walls[shell]], par, ws.grad_c)
+                  if self.wetting is not None else ws.grad_c)
         cv = Curvature(self.kappa, is_surf, self.kappa_bump, grad_c)
         csf_acceleration(fields(s), near, shell, par.kernel, cv, self.gamma, self.s0, self.kappa_band, ws.a_tension)
         if self.tension:

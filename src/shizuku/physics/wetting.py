@@ -145,14 +145,15 @@ def contact_line_acceleration(F, P, K, fit, young, acc, line):
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def fluid_interface_gradient(F, P, idx, K, grad_c, out):
+def fluid_interface_gradient(F, P, idx, K, out):
     """out_a = the gradient of the liquid's own colour function, its component along the wall
     normal removed, for the liquid particles ``idx`` with a wall or solid particle within 2h:
 
         out_a = (I - n_w n_w) sum_b V_b grad_a W_ab   (b: liquid, V_b = m_b / rho_b),
-        n_w = sum_w (x_a - x_w) W_aw / |.|           (w: wall and solid),
+        n_w = sum_w (x_a - x_w) W_aw / |.|           (w: wall and solid);
 
-    and out_a = grad_c_a (the detection's gradient, walls counted as liquid) for the others.  The
+    the other rows of ``out`` are left as they are (the detection's gradient, walls counted as
+    liquid, :meth:`ContactAngle.surface_gradient`).  The
     contact-line force acts with the surface force of the liquid-vapour interface alone (Huber et
     al. 2016); counting the wall as liquid there bends that force into the re-entrant corner at
     the line (a wetting bias), and the liquid's own gradient beside a wall has a part normal to
@@ -185,9 +186,6 @@ def fluid_interface_gradient(F, P, idx, K, grad_c, out):
                 g1 += f * ey
                 g2 += f * ez
         if not wall:
-            out[a, 0] = grad_c[a, 0]
-            out[a, 1] = grad_c[a, 1]
-            out[a, 2] = grad_c[a, 2]
             continue
         nn = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
         d = 0.0
@@ -212,10 +210,11 @@ class ContactAngle:
         self.on_line = None
 
     def surface_gradient(self, s, nl, idx, par, grad_c) -> np.ndarray:
-        """The colour gradient the surface force of the liquid particles ``idx`` uses
-        (:func:`fluid_interface_gradient`; other rows are copied from ``grad_c``)."""
+        """The colour gradient the surface force uses: ``grad_c`` (the detection's), with the rows
+        of the liquid particles ``idx`` (those with a wall or solid in their lists) that have a wall
+        or solid within 2h replaced (:func:`fluid_interface_gradient`)."""
         out = grad_c.copy()
-        fluid_interface_gradient(fields(s), Pairs(nl.start, nl.nbr), idx, par.kernel, grad_c, out)
+        fluid_interface_gradient(fields(s), Pairs(nl.start, nl.nbr), idx, par.kernel, out)
         return out
 
     def add(self, s, nl, par, is_surf, nfit, fit_ok, gamma, acc):
