@@ -78,8 +78,8 @@ def contact_line_on_cap(theta_cap: float, theta_e: float):
     acc = np.zeros((s.n, 3))
     is_surf = (ws.surface != 0) & (s.phase == 0)
     cl = sim.tension.wetting
-    cl.add(s, sim.nl, par, is_surf, sim.tension.normal_fit, sim.tension.fit_ok, 0.07, acc)
-    on = cl.on_line == 1
+    cl.add(s, sim.nl, par, is_surf, sim.tension.normal_fit, sim.tension.fit_ok, ws.lam, 0.07, acc)
+    on = cl.on_line > 0
     radial = s.x[on, :2] / np.linalg.norm(s.x[on, :2], axis=1)[:, None]
     return on, np.degrees(np.arccos(cl.cos_d[on])), (acc[on, :2] * radial).sum(axis=1), acc[on, 2]
 
@@ -91,6 +91,21 @@ def test_contact_line_force_on_a_hemisphere(theta_e, outwards):
     assert 0.8 * 2 * math.pi * 10 < on.sum() < 1.5 * 2 * math.pi * 10
     assert abs(angle.mean() - 90.0) < 5.0
     # in the wall plane, radially out (theta_e < 90: spread) or in (theta_e > 90: pull back), on every particle
+    assert np.all(a_r > 0) if outwards else np.all(a_r < 0)
+    assert np.abs(a_z).max() < 0.05 * np.abs(a_r).mean()
+
+
+@pytest.mark.parametrize("theta_e,outwards", [(115.0, True), (155.0, False)])
+def test_contact_line_under_an_overhang(theta_e, outwards):
+    """On a 135 deg cap the first layer at the line is not found as surface (the wall and the
+    overhang fill the umbrella cone); it is on the line with its surface neighbours' normals."""
+    on, angle, a_r, a_z = contact_line_on_cap(135.0, theta_e)
+    t = math.radians(135.0)
+    R = (3 * (2.0 / 3.0 * math.pi * 1e-9) / (math.pi * (2 - 3 * math.cos(t) + math.cos(t) ** 3))) ** (1 / 3)
+    ring = 2 * math.pi * R * math.sin(t) / DX   # particles on the line, one per dx
+    assert 0.8 * ring < on.sum() < 1.6 * ring
+    # the borrowed normals are those 1-2 dx up the cap, turned towards the horizontal
+    assert 120.0 < angle.mean() < 135.0
     assert np.all(a_r > 0) if outwards else np.all(a_r < 0)
     assert np.abs(a_z).max() < 0.05 * np.abs(a_r).mean()
 

@@ -293,7 +293,7 @@ class SurfaceTension:
             root = self._clusters.roots(s.x, near.start, near.nbr, s.phase == LIQUID, 2.0 * par.h, par.box, s.id)
             remove_net_force(ws.a_tension, s.m, s.phase, nl.start, nl.nbr, root, ws.liquid, ws.near_walls.shape[0] > 0)
         if self.wetting is not None:
-            self.wetting.add(s, near, par, is_surf, self.normal_fit, self.fit_ok, self.gamma, ws.a_tension)
+            self.wetting.add(s, near, par, is_surf, self.normal_fit, self.fit_ok, ws.lam, self.gamma, ws.a_tension)
         add_acceleration(s.v, s.phase, ws.a_tension, dt)
 
     def _csf(self, s, ws, par, near, is_surf):

@@ -31,6 +31,16 @@ and the force on the particle is f times the length of contact line it stands fo
 spacing dx (the first layer holds one particle per dx of line): a_a = f dx / m_a.  The length
 only sets how fast the line moves, not where it stops (f = 0 there).
 
+Under an overhang (theta > 90 deg) the first layer of liquid at the line is not found as surface:
+the wall below and the overhanging liquid above fill the umbrella test's cone (surface.py).  A
+liquid particle within LINE_DISTANCE dx of a wall whose support is truncated (lambda <
+:data:`LAMBDA_OVERHANG`, the wall counted as liquid) but which is not a surface particle is then
+a contact-line particle too, where no surface particle of the line is among its neighbours: it
+takes n as the W-weighted mean of its surface neighbours' fitted normals, and acts only where
+that n makes theta_d > 90 deg (below 90 deg the line has surface particles of its own).  Those
+neighbours sit 1-2 dx above the wall, where a cap's normal has already turned towards the
+horizontal: on a conformed 135 deg cap the line reads 124.7 deg.
+
 With the contact-line force the CSF force beside a wall is formed from the liquid's own colour
 gradient, its component along the wall normal removed (:func:`fluid_interface_gradient`): the
 gradient with the wall counted as liquid bends the force into the corner between the drop and
@@ -52,6 +62,7 @@ from ..registry import Registry
 from ..state import LIQUID
 
 LINE_DISTANCE = 1.5   # dx: a contact-line particle's nearest wall particle is closer than this
+LAMBDA_OVERHANG = 0.9   # a liquid particle on the wall with lambda below this has a truncated support
 
 # registry: wetting mode -> the wetting term's class (None: 'perfect' adds no force), filled below
 MODES: Registry
@@ -77,6 +88,7 @@ class SurfaceFit(NamedTuple):
     is_surf: np.ndarray   # (N,) bool: liquid free-surface particle
     nfit: np.ndarray      # (N, 3) unit normal of the fitted quadric (surface particles)
     fit_ok: np.ndarray    # (N,) bool: the fit was well posed
+    lam: np.ndarray       # (N,) smallest eigenvalue of the renormalisation matrix (surface.detect)
 
 
 class ContactLine(NamedTuple):
@@ -86,62 +98,96 @@ class ContactLine(NamedTuple):
     on_line: np.ndarray   # (N,) int8: 1 on contact-line particles, else 0
 
 
-@njit(parallel=True, fastmath=True, cache=True)
-def contact_line_acceleration(F, P, K, fit, young, acc, line):
-    """acc_a += gamma (cos theta_e - cos theta_d) t dx / m_a on contact-line particles (``fit``:
-    :class:`SurfaceFit`, ``young``: :class:`Young`); writes ``line`` (:class:`ContactLine`)."""
+@njit(fastmath=True, cache=True)   # not inline: inlined into the prange loops, numba 0.68 lost its writes
+def line_row(F, P, K, fit, young, acc, line, a, borrowed):
+    """Contact-line force on the liquid particle ``a`` if it is on the line (see
+    :func:`contact_line_acceleration`): ``borrowed`` False, a surface particle with its own fit;
+    True, a particle under an overhang, which takes the W-weighted mean of its surface neighbours'
+    fitted normals where no neighbour is on the line with its own (``line.on_line`` = 1).  Sets
+    on_line[a] = 1 or 2 (borrowed) and cos_d[a]."""
     x, _, m, _, _, _, phase = F   # (read only; the written arrays one a statement: records.py)
     start, nbr = P
     h, sigma, _, _, box = K
-    is_surf, nfit, fit_ok = fit
+    is_surf, nfit, fit_ok, lam = fit
     gamma, cos_e, dx = young
-    cos_d = line.cos_d
-    on_line = line.on_line
-    n = x.shape[0]
     r2max = 4.0 * h * h
-    d2line = (LINE_DISTANCE * dx) ** 2
-    for a in prange(n):
-        on_line[a] = 0
-        cos_d[a] = 0.0
-        if phase[a] != LIQUID or not is_surf[a] or not fit_ok[a]:
+    wx = wy = wz = 0.0
+    sx = sy = sz = 0.0
+    dmin2 = r2max
+    for k in range(start[a], start[a + 1]):
+        b = nbr[k]
+        ex, ey, ez, r2 = separation(x, x, a, b, box)
+        if r2 >= r2max:
             continue
-        wx = 0.0
-        wy = 0.0
-        wz = 0.0
-        dmin2 = r2max
-        for k in range(start[a], start[a + 1]):
-            b = nbr[k]
-            if phase[b] == LIQUID:
-                continue
-            ex, ey, ez, r2 = separation(x, x, a, b, box)
-            if r2 >= r2max:
-                continue
-            if r2 < dmin2:
-                dmin2 = r2
-            wt = w(math.sqrt(r2), h, sigma)
-            wx += wt * ex
-            wy += wt * ey
-            wz += wt * ez
-        if dmin2 >= d2line:
+        wt = w(math.sqrt(r2), h, sigma)
+        if phase[b] == LIQUID:
+            if borrowed:
+                if line.on_line[b] == 1:
+                    return
+                if is_surf[b] and fit_ok[b]:
+                    sx += wt * nfit[b, 0]
+                    sy += wt * nfit[b, 1]
+                    sz += wt * nfit[b, 2]
             continue
-        wn = math.sqrt(wx * wx + wy * wy + wz * wz)
-        if wn == 0.0:
-            continue
-        wx /= wn
-        wy /= wn
-        wz /= wn
+        if r2 < dmin2:
+            dmin2 = r2
+        wx += wt * ex
+        wy += wt * ey
+        wz += wt * ez
+    if dmin2 >= (LINE_DISTANCE * dx) ** 2:
+        return
+    wn = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if wn == 0.0:
+        return
+    wx /= wn
+    wy /= wn
+    wz /= wn
+    if borrowed:
+        sn = math.sqrt(sx * sx + sy * sy + sz * sz)
+        if sn == 0.0:
+            return
+        nx, ny, nz = sx / sn, sy / sn, sz / sn
+    else:
         nx, ny, nz = nfit[a, 0], nfit[a, 1], nfit[a, 2]
-        c = nx * wx + ny * wy + nz * wz
-        tx, ty, tz = nx - c * wx, ny - c * wy, nz - c * wz
-        tn = math.sqrt(tx * tx + ty * ty + tz * tz)
-        if tn < 1e-6:
-            continue
-        on_line[a] = 1
-        cos_d[a] = c
-        f = young_force(gamma, cos_e, c) * dx / (m[a] * tn)
-        acc[a, 0] += f * tx
-        acc[a, 1] += f * ty
-        acc[a, 2] += f * tz
+    c = nx * wx + ny * wy + nz * wz
+    if borrowed and c >= 0.0:
+        return   # theta_d <= 90 deg: no overhang, the line's own surface particles carry it
+    tx, ty, tz = nx - c * wx, ny - c * wy, nz - c * wz
+    tn = math.sqrt(tx * tx + ty * ty + tz * tz)
+    if tn < 1e-6:
+        return
+    line.on_line[a] = 2 if borrowed else 1
+    line.cos_d[a] = c
+    f = young_force(gamma, cos_e, c) * dx / (m[a] * tn)
+    acc[a, 0] += f * tx
+    acc[a, 1] += f * ty
+    acc[a, 2] += f * tz
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def contact_line_acceleration(F, P, K, fit, young, acc, line):
+    """acc_a += gamma (cos theta_e - cos theta_d) t dx / m_a on contact-line particles (``fit``:
+    :class:`SurfaceFit`, ``young``: :class:`Young`); writes ``line`` (:class:`ContactLine`).
+
+    A contact-line particle is a liquid particle within LINE_DISTANCE dx of a wall or solid
+    particle that is either (first pass) a surface particle with a well-posed fit, using its
+    fitted normal, or (second pass) one whose support is truncated (lambda < LAMBDA_OVERHANG,
+    surface.py) but which is not detected as surface, with no first-pass line particle among its
+    neighbours: under an overhang (theta > 90 deg) the wall and the liquid above cover the
+    umbrella test's cone, so the first layer at the line is not found as surface; it takes the
+    mean fitted normal of the surface particles around it."""
+    phase = F[6]
+    is_surf, _, fit_ok, lam = fit
+    n = phase.shape[0]
+    for a in prange(n):
+        line.on_line[a] = 0
+        line.cos_d[a] = 0.0
+    for a in prange(n):
+        if phase[a] == LIQUID and is_surf[a] and fit_ok[a]:
+            line_row(F, P, K, fit, young, acc, line, a, False)
+    for a in prange(n):
+        if phase[a] == LIQUID and not is_surf[a] and lam[a] < LAMBDA_OVERHANG:
+            line_row(F, P, K, fit, young, acc, line, a, True)
 
 
 @njit(parallel=True, fastmath=True, cache=True)
@@ -217,11 +263,11 @@ class ContactAngle:
         fluid_interface_gradient(fields(s), Pairs(nl.start, nl.nbr), idx, par.kernel, out)
         return out
 
-    def add(self, s, nl, par, is_surf, nfit, fit_ok, gamma, acc):
+    def add(self, s, nl, par, is_surf, nfit, fit_ok, lam, gamma, acc):
         if self.cos_d is None or self.cos_d.shape[0] != s.n:
             self.cos_d = np.zeros(s.n)
             self.on_line = np.zeros(s.n, np.int8)
-        contact_line_acceleration(fields(s), Pairs(nl.start, nl.nbr), par.kernel, SurfaceFit(is_surf, nfit, fit_ok),
+        contact_line_acceleration(fields(s), Pairs(nl.start, nl.nbr), par.kernel, SurfaceFit(is_surf, nfit, fit_ok, lam),
                                   Young(gamma, self.cos_e, self.dx), acc, ContactLine(self.cos_d, self.on_line))
 
 
