@@ -80,6 +80,12 @@ def contact_line_on_cap(theta_cap: float, theta_e: float):
     cl = sim.tension.wetting
     cl.add(s, sim.nl, par, is_surf, sim.tension.normal_fit, sim.tension.fit_ok, ws.lam, 0.07, acc)
     on = cl.on_line > 0
+    # a second call with no surface and no truncated support finds no line: the marks are reset
+    again = wetting.make("contact-angle", theta_e, DX)
+    again.add(s, sim.nl, par, is_surf, sim.tension.normal_fit, sim.tension.fit_ok, ws.lam, 0.07, np.zeros_like(acc))
+    again.add(s, sim.nl, par, np.zeros_like(is_surf), sim.tension.normal_fit, sim.tension.fit_ok,
+              np.ones_like(ws.lam), 0.07, np.zeros_like(acc))
+    assert not again.on_line.any() and not again.cos_d.any()
     radial = s.x[on, :2] / np.linalg.norm(s.x[on, :2], axis=1)[:, None]
     return on, np.degrees(np.arccos(cl.cos_d[on])), (acc[on, :2] * radial).sum(axis=1), acc[on, 2]
 

@@ -98,7 +98,7 @@ class ContactLine(NamedTuple):
     on_line: np.ndarray   # (N,) int8: 1 on contact-line particles, else 0
 
 
-@njit(fastmath=True, cache=True)   # not inline: inlined into the prange loops, numba 0.68 lost its writes
+@njit(fastmath=True, cache=True)   # not inlined: numba drops its writes through `line` in a prange (records.py)
 def line_row(F, P, K, fit, young, acc, line, a, borrowed):
     """Contact-line force on the liquid particle ``a`` if it is on the line (see
     :func:`contact_line_acceleration`): ``borrowed`` False, a surface particle with its own fit;
@@ -178,10 +178,12 @@ def contact_line_acceleration(F, P, K, fit, young, acc, line):
     mean fitted normal of the surface particles around it."""
     phase = F[6]
     is_surf, _, fit_ok, lam = fit
+    on_line = line.on_line   # (local names for the written arrays: records.py)
+    cos_d = line.cos_d
     n = phase.shape[0]
     for a in prange(n):
-        line.on_line[a] = 0
-        line.cos_d[a] = 0.0
+        on_line[a] = 0
+        cos_d[a] = 0.0
     for a in prange(n):
         if phase[a] == LIQUID and is_surf[a] and fit_ok[a]:
             line_row(F, P, K, fit, young, acc, line, a, False)
