@@ -72,6 +72,14 @@ def series(out: Path) -> dict:
     return cols
 
 
+def slope_length(out: Path) -> float:
+    """Length [m] of the run's inclined plane (its resolved config.toml)."""
+    import tomllib
+
+    cfg = tomllib.loads((out / "config.toml").read_text())
+    return max(float(w["length"]) for w in cfg["wall"] if w["shape"] == "plane")
+
+
 def plot(results: dict, path: Path) -> None:
     import matplotlib
 
@@ -112,7 +120,7 @@ def docs_table(results: dict) -> list[str]:
     for name, r in results["variants"].items():
         s = r["summary"]
         stop = s.get("time_to_stop")
-        if s["particles_removed"]:
+        if max(r["series"]["front_position"]) >= r["slope_length"] - 5e-3:
             stop_text = "runs off the slope's end"
         else:
             stop_text = "does not stop" if stop is None else f"{stop:.2f}"
@@ -181,7 +189,8 @@ def main(argv=None) -> int:
         cfg = (out / "config.toml").read_text()
         dx = float(next(line.split("=")[1].split("#")[0] for line in cfg.splitlines() if line.startswith("dx =")))
         results["dx"] = dx
-        results["variants"][name] = {"summary": {k: summary.get(k) for k in SUMMARY_KEYS}, "series": series(out)}
+        results["variants"][name] = {"summary": {k: summary.get(k) for k in SUMMARY_KEYS}, "series": series(out),
+                                     "slope_length": slope_length(out)}
     if args.conclusion is not None:
         results["conclusion"] = args.conclusion.read_text()
     (args.runs / "film_shaping.json").write_text(json.dumps(results, indent=1))
