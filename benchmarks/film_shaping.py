@@ -72,12 +72,12 @@ def series(out: Path) -> dict:
     return cols
 
 
-def slope_length(out: Path) -> float:
-    """Length [m] of the run's inclined plane (its resolved config.toml)."""
+def resolved(out: Path) -> tuple[float, float]:
+    """dx [m] and the inclined plane's length [m] from the run's resolved config.toml."""
     import tomllib
 
     cfg = tomllib.loads((out / "config.toml").read_text())
-    return max(float(w["length"]) for w in cfg["wall"] if w["shape"] == "plane")
+    return float(cfg["numerics"]["dx"]), max(float(w["length"]) for w in cfg["wall"] if w["shape"] == "plane")
 
 
 def plot(results: dict, path: Path) -> None:
@@ -186,11 +186,10 @@ def main(argv=None) -> int:
         if not completed(out):
             continue
         summary = json.loads((out / "summary.json").read_text())
-        cfg = (out / "config.toml").read_text()
-        dx = float(next(line.split("=")[1].split("#")[0] for line in cfg.splitlines() if line.startswith("dx =")))
+        dx, slope = resolved(out)
         results["dx"] = dx
         results["variants"][name] = {"summary": {k: summary.get(k) for k in SUMMARY_KEYS}, "series": series(out),
-                                     "slope_length": slope_length(out)}
+                                     "slope_length": slope}
     if args.conclusion is not None:
         results["conclusion"] = args.conclusion.read_text()
     (args.runs / "film_shaping.json").write_text(json.dumps(results, indent=1))

@@ -95,7 +95,7 @@ class ContactLine(NamedTuple):
     """The contact line's state after a step (diagnostics)."""
 
     cos_d: np.ndarray     # (N,) cos theta_d on contact-line particles, else 0
-    on_line: np.ndarray   # (N,) int8: 1 on contact-line particles, else 0
+    on_line: np.ndarray   # (N,) int8: 1 on contact-line particles with their own fit, 2 under an overhang, else 0
 
 
 @njit(fastmath=True, cache=True)   # not inlined: numba drops its writes through `line` in a prange (records.py)
@@ -116,18 +116,20 @@ def line_row(F, P, K, fit, young, acc, line, a, borrowed):
     dmin2 = r2max
     for k in range(start[a], start[a + 1]):
         b = nbr[k]
+        liquid = phase[b] == LIQUID
+        if liquid and not borrowed:
+            continue   # a surface row needs only its walls
         ex, ey, ez, r2 = separation(x, x, a, b, box)
         if r2 >= r2max:
             continue
         wt = w(math.sqrt(r2), h, sigma)
-        if phase[b] == LIQUID:
-            if borrowed:
-                if line.on_line[b] == 1:
-                    return
-                if is_surf[b] and fit_ok[b]:
-                    sx += wt * nfit[b, 0]
-                    sy += wt * nfit[b, 1]
-                    sz += wt * nfit[b, 2]
+        if liquid:
+            if line.on_line[b] == 1:
+                return
+            if is_surf[b] and fit_ok[b]:
+                sx += wt * nfit[b, 0]
+                sy += wt * nfit[b, 1]
+                sz += wt * nfit[b, 2]
             continue
         if r2 < dmin2:
             dmin2 = r2
