@@ -39,13 +39,6 @@ class NeighborList:
         return NeighborList(self.start[:n + 1], self.nbr, self.radius, self.x_built, self.max_count,
                             None if self.wall_rows is None else self.wall_rows[:n])
 
-    def cut(self, x: np.ndarray, radius: float, box: np.ndarray) -> "NeighborList":
-        """These lists cut to the pairs closer than ``radius`` at the positions ``x``, every row
-        in its order (:func:`trim_lists`): a pass at those positions over pairs within ``radius``
-        finds the same ones over fewer entries."""
-        start, nbr = trim_lists(x, self.start, self.nbr, float(radius), box)
-        return NeighborList(start, nbr, float(radius), self.x_built, self.max_count, self.wall_rows)
-
     def max_displacement(self, x: np.ndarray, box: np.ndarray) -> float:
         return float(_max_disp(x[:self.x_built.shape[0]], self.x_built, box))   # (rows past it: far walls)
 
@@ -338,7 +331,7 @@ def sort_order(x: np.ndarray, radius: float, domain_lo, domain_hi, periodic) -> 
     return order, g, start
 
 
-ONE_PASS_MAX_ENTRIES = 1 << 26   # largest buffer (int32 entries) of the one-pass build
+ONE_PASS_MAX_ENTRIES = 1 << 23   # largest buffer (int32 entries, 32 MB) of the one-pass build: beyond it two passes, no buffer
 
 
 def build_lists(x: np.ndarray, need: np.ndarray, grid: Grid, cell_start: np.ndarray, radius: float,
@@ -374,47 +367,81 @@ def build_lists(x: np.ndarray, need: np.ndarray, grid: Grid, cell_start: np.ndar
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def _trim_rows(x, start, nbr, r2, box, buf, counts):
-    """Per row, the neighbours closer than sqrt(r2), in their order, at the row's own offsets in
-    ``buf`` (every candidate is stored and the position advances for a kept one: no branch)."""
+def _mark_within(x, start, nbr, r2, box, keep, counts):
+    """Per row, which neighbours are closer than sqrt(r2) (``keep``, one byte per entry) and how
+    many (``counts[a + 1]``, so that a prefix sum makes the offsets)."""
     for a in prange(start.shape[0] - 1):
-        p = start[a]
+        c = 0
         for k in range(start[a], start[a + 1]):
-            b = nbr[k]
-            dx, dy, dz = pair_vector(x, x, a, b, box)
-            buf[p] = b
-            p += 1 if dx * dx + dy * dy + dz * dz < r2 else 0
-        counts[a] = p - start[a]
+            dx, dy, dz = pair_vector(x, x, a, nbr[k], box)
+            inside = dx * dx + dy * dy + dz * dz < r2
+            keep[k] = inside
+            c += 1 if inside else 0
+        counts[a + 1] = c
+
+
+GATHER_RANGES = 64   # ranges of rows a cut's copy is split into for the threads (:func:`_gather_kept`)
+
+
+@njit(inline="always", cache=True)
+def _copy_kept(start, nbr, keep, offsets, out, a, end):
+    """Row a's kept entries to out[offsets[a]:], in order.  Branch-free where the slot after the
+    row lies before ``end`` (the end of its range's output): each entry is written and the
+    position advances for a kept one, so a row whose tail is not kept also writes that slot,
+    the first of a later row of the range, which that row, taken after it by the same thread,
+    writes again."""
+    o = offsets[a]
+    if offsets[a + 1] < end:
+        for k in range(start[a], start[a + 1]):
+            out[o] = nbr[k]
+            o += 1 if keep[k] else 0
+    else:
+        for k in range(start[a], start[a + 1]):
+            if keep[k]:
+                out[o] = nbr[k]
+                o += 1
 
 
 @njit(parallel=True, cache=True)
-def _gather_rows(start, buf, offsets, out):
-    for a in prange(start.shape[0] - 1):
-        o = offsets[a]
-        s = start[a]
-        for k in range(offsets[a + 1] - o):
-            out[o + k] = buf[s + k]
+def _gather_kept(start, nbr, keep, offsets, out, chunks):
+    """:func:`_copy_kept` over ``chunks`` ranges of rows in parallel, each range's rows in order."""
+    n = start.shape[0] - 1
+    for c in prange(chunks):
+        lo = c * n // chunks
+        hi = (c + 1) * n // chunks
+        for a in range(lo, hi):
+            _copy_kept(start, nbr, keep, offsets, out, a, offsets[hi])
 
 
 @njit(cache=True)
+def trim_into(x, start, nbr, radius, box, out_start, out_nbr):
+    """:func:`trim_lists` written into given arrays: ``out_start`` (N+1,) and ``out_nbr`` with
+    room for ``nbr``'s entries (a cut never has more), which may hold an earlier cut: it is
+    overwritten, so one pair of arrays serves every cut of a step.  A pass marks the pairs kept
+    (a temporary byte per entry), a second copies them.  Returns the cut's entries; (out_start,
+    out_nbr) are its lists as they are (a pass reads rows through ``out_start`` only)."""
+    n = start.shape[0] - 1
+    keep = np.empty(nbr.shape[0], np.bool_)
+    out_start[0] = 0
+    _mark_within(x, start, nbr, radius * radius, box, keep, out_start)
+    for a in range(n):
+        out_start[a + 1] += out_start[a]
+    _gather_kept(start, nbr, keep, out_start, out_nbr, GATHER_RANGES)
+    return out_start[n]
+
+
 def trim_lists(x, start, nbr, radius, box):
     """CSR lists (start, nbr) cut to the pairs closer than ``radius`` (< the list radius), every
     row in its order: a pair loop over them sums the same terms in the same order as over the
     full lists, as long as no pair within its support has moved in from beyond ``radius`` (the
-    caller tracks that).  The lists carry the skin, 34 % of their entries at 2.3 h, which every
-    pass tests and rejects; the position correction runs its sweeps over lists cut to 2h plus a
-    small margin instead (pressure_correction.correction_loop)."""
-    n = start.shape[0] - 1
-    buf = np.empty(nbr.shape[0], np.int32)
-    counts = np.empty(n, np.int64)
-    _trim_rows(x, start, nbr, radius * radius, box, buf, counts)
-    offsets = np.empty(n + 1, np.int64)
-    offsets[0] = 0
-    for a in range(n):
-        offsets[a + 1] = offsets[a] + counts[a]
-    out = np.empty(offsets[n], np.int32)
-    _gather_rows(start, buf, offsets, out)
-    return offsets, out
+    caller tracks that).  The lists carry the skin, 34 % of their entries at 2.3 h in a flow
+    (on a lattice at rest 1-2 %), which every pass tests and rejects; the position
+    correction runs its sweeps over lists cut to 2h plus a small margin instead
+    (pressure_correction.correction_loop).  New arrays (:func:`trim_into` reuses given ones)."""
+    out_start = np.empty_like(start)
+    out_nbr = np.empty_like(nbr)
+    m = trim_into(x, start, nbr, float(radius), box, out_start, out_nbr)
+    return out_start, out_nbr[:m]
 
 
 def brute_force(x: np.ndarray, radius: float, box: np.ndarray) -> list[set[int]]:

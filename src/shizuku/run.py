@@ -46,7 +46,7 @@ from .physics.viscosity import Viscous
 from .records import Kernel, fields, pairs
 from .state import LIQUID, SOLID, WALL, ParticleState
 from .checks import Domain, StepChecks
-from .runstate import ActiveRegion, IntervalStats, RunStats
+from .runstate import ActiveRegion, IntervalStats, RunStats, return_freed_memory
 from .step import Params, StepInfo, Workspace, advance
 
 # the arrays a step changes (kept to restore the last good state when a step fails its checks);
@@ -173,6 +173,7 @@ class Simulation:
     """One run: configuration, particles, neighbour lists, counters, output."""
 
     def __init__(self, cfg: Config, out: Path | None, *, log=None):
+        return_freed_memory()
         self.cfg = cfg
         self.out = Path(out) if out is not None else None
         self.log = log or (lambda msg: None)
@@ -300,12 +301,13 @@ class Simulation:
         if built is not None:
             xb = np.ascontiguousarray(built[order])
         # lists for liquid/solid particles, and for the wall particles next to them (their
-        # pressure and ghost values are extrapolated from the liquid); far walls need none
+        # pressure and ghost values are extrapolated from the liquid); far walls need none.  The
+        # old lists are let go first, so that two sets are never held at once
+        cap_hint = self.nl.max_count if self.nl is not None else 0
+        self.nl = None
         self.nl = neighbors.build_material_and_wall_lists(xb if built is not None else s.x[:na],
                                                           s.phase[:na] == WALL, grid, cell_start, radius,
-                                                          per, self.par.box,
-                                                          cap_hint=self.nl.max_count if self.nl is not None else 0,
-                                                          n_total=s.n)
+                                                          per, self.par.box, cap_hint=cap_hint, n_total=s.n)
         self.ws = Workspace.ensure(self.ws, s.n)
         self._guard_rows = walls.liquid_next_to_walls(s.phase[:na], self.nl.wall_rows[:na])
         if self.heat is not None:

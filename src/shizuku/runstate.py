@@ -3,11 +3,14 @@
 * :class:`RunStats` — the run's totals (checkpointed, summarised in summary.json);
 * :class:`IntervalStats` — the counters of one output interval (a diagnostics row);
 * :class:`ActiveRegion` — which wall particles can neighbour the liquid before the next selection:
-  they and the liquid and solid form the head of the state, the far walls stay behind it.
+  they and the liquid and solid form the head of the state, the far walls stay behind it;
+* :func:`return_freed_memory` — large arrays go back to the system when they are freed.
 """
 
 from __future__ import annotations
 
+import ctypes
+import sys
 from dataclasses import asdict, dataclass, field, fields
 from fractions import Fraction
 
@@ -157,3 +160,30 @@ class ActiveRegion:
         self.n_active = int(active.sum())
         self._box = (blo, bhi, s.n)
         return True
+
+
+M_TRIM_THRESHOLD = -1          # glibc mallopt parameters (malloc.h)
+M_MMAP_THRESHOLD = -3
+MMAP_THRESHOLD = 16 << 20      # allocations of this many bytes or more are mapped on their own [B]
+
+
+def return_freed_memory() -> bool:
+    """Have glibc map every allocation of MMAP_THRESHOLD bytes or more on its own, so that it
+    goes back to the system when freed (mallopt(M_MMAP_THRESHOLD), glibc's malloc(3)).  Without
+    it glibc raises the threshold to the size of each large block freed, up to 32 MB, and serves
+    later arrays below that from its heap, which it does not give back: the step's large
+    temporary arrays (numpy's and the compiled kernels', which allocate through malloc too) then
+    stay resident after use and add to the next peak (at 300k liquid particles of the dam
+    break, 9 % of the peak memory).  Smaller arrays stay on the heap, which reuses them without
+    a page fault (a threshold of 1 MB costs the 8,000-particle dam break 10-15 % of its step).
+    Returns whether it was set (False off glibc)."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        # (a fixed threshold also fixes the heap's trim threshold, at 128 kB: kept at twice the
+        # map threshold, as glibc's own adjustment would, the heap is not shrunk and regrown)
+        return bool(libc.mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD)) and bool(
+            libc.mallopt(M_TRIM_THRESHOLD, 2 * MMAP_THRESHOLD))
+    except (OSError, AttributeError):
+        return False

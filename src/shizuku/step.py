@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
+from .neighbors import trim_into
 from .physics import body_forces, pressure_correction, shifting, surface, viscosity, walls
 from .physics.pressure_correction import Scratch, Solver
 from .physics.projection import Projection, ProjectionSettings
@@ -148,33 +149,38 @@ class Workspace:
 class Lists:
     """The neighbour-list policy of one step: which pairs each stage runs over.
 
-    The lists (neighbors.NeighborList) hold the pairs within 2h + skin of the last build, and a
-    third of their entries lie beyond the support.  :meth:`at_start` gives the lists cut to the
-    support at the step's start positions (where enough passes run there to repay the cut:
+    The lists (neighbors.NeighborList) hold the pairs within 2h + skin of the last build, and in
+    a flow a third of their entries lie beyond the support.  :meth:`at_start` gives the lists cut
+    to the support at the step's start positions (where enough passes run there to repay the cut:
     surface tension or the pressure predictor), :meth:`moved` the lists cut to
     (2 + TRIM_MARGIN) h after the inertial move (stages 2-3), and :meth:`corrected` the lists
-    of the correction's last sweep for stage 5 where they still hold every pair within 2h."""
+    of the correction's last sweep for stage 5 where they still hold every pair within 2h.
+
+    Every cut of the step is written into one pair of arrays (:attr:`cut_arrays`, as large as
+    the lists), each over the one before (neighbors.trim_into), the correction's own cuts
+    included: a cut is read only by the stages after it until the next, so the step holds the
+    lists and one cut, never two."""
 
     def __init__(self, nl, h: float, box: np.ndarray):
         self.nl = nl
         self.h = h
         self.box = box
         self.full = Pairs(nl.start, nl.nbr)
-        self.start_lists = self.full
-        self.moved_lists = self.full
+        self.cut_arrays = None
         self.last = self.full
         self.last_drift = np.inf
 
+    def _cut(self, x, radius: float) -> Pairs:
+        if self.cut_arrays is None:
+            self.cut_arrays = Pairs(np.empty_like(self.nl.start), np.empty_like(self.nl.nbr))
+        trim_into(x, self.nl.start, self.nl.nbr, float(radius), self.box, *self.cut_arrays)
+        return self.cut_arrays   # (its rows end at start[a + 1]: the entries past the cut's are never read)
+
     def at_start(self, x, cut: bool) -> Pairs:
-        if cut:
-            c = self.nl.cut(x, SUPPORT * self.h, self.box)
-            self.start_lists = Pairs(c.start, c.nbr)
-        return self.start_lists
+        return self._cut(x, SUPPORT * self.h) if cut else self.full
 
     def moved(self, x) -> Pairs:
-        c = self.nl.cut(x, (2.0 + pressure_correction.TRIM_MARGIN) * self.h, self.box)
-        self.moved_lists = Pairs(c.start, c.nbr)
-        return self.moved_lists
+        return self._cut(x, (2.0 + pressure_correction.TRIM_MARGIN) * self.h)
 
     def after_correction(self, lists: Pairs, drift: float) -> None:
         self.last, self.last_drift = lists, drift

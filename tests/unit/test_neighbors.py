@@ -177,3 +177,57 @@ def test_trimmed_lists_keep_the_close_pairs_in_order():
         kept = row[(d ** 2).sum(1) < 0.01]
         assert tn[ts[i]:ts[i + 1]].tolist() == kept.tolist()
         assert set(kept.tolist()) == ref[i]
+
+
+def test_a_cut_into_arrays_that_hold_an_earlier_cut_is_that_of_new_arrays():
+    """trim_into over arrays holding a cut at other positions and another radius (the step's one
+    pair of cut arrays, step.Lists) gives the cut that trim_lists makes into new arrays."""
+    rng = np.random.default_rng(11)
+    box = np.zeros(3)
+    x = rng.uniform(0, 1, (500, 3))
+    order, grid, start = neighbors.sort_order(x, 0.15, np.zeros(3), np.ones(3), (False,) * 3)
+    xs = np.ascontiguousarray(x[order])
+    nl = neighbors.build_lists(xs, np.ones(len(xs), bool), grid, start, 0.15, (False,) * 3, box)
+    out_start = np.empty_like(nl.start)
+    out_nbr = np.empty_like(nl.nbr)
+    m = neighbors.trim_into(xs, nl.start, nl.nbr, 0.14, box, out_start, out_nbr)
+    assert m == out_start[-1] and 0 < m < nl.nbr.size
+    moved = xs + rng.normal(0, 0.01, xs.shape)
+    m2 = neighbors.trim_into(moved, nl.start, nl.nbr, 0.1, box, out_start, out_nbr)
+    ts, tn = neighbors.trim_lists(moved, nl.start, nl.nbr, 0.1, box)
+    assert m2 == tn.size < m
+    assert np.array_equal(out_start, ts) and np.array_equal(out_nbr[:m2], tn)
+
+
+def test_a_cut_with_empty_rows_between_the_rows_is_exact():
+    """trim_into where many rows are empty or keep nothing (walls without lists, a small cut
+    radius): every row is that of the brute-force cut, whatever the ranges the rows are split
+    into for the threads."""
+    rng = np.random.default_rng(5)
+    box = np.zeros(3)
+    x = rng.uniform(0, 1, (400, 3))
+    order, grid, start = neighbors.sort_order(x, 0.2, np.zeros(3), np.ones(3), (False,) * 3)
+    xs = np.ascontiguousarray(x[order])
+    need = rng.uniform(size=400) < 0.3
+    nl = neighbors.build_lists(xs, need, grid, start, 0.2, (False,) * 3, box)
+    out_start = np.empty_like(nl.start)
+    out_nbr = np.full_like(nl.nbr, -1)
+    m = neighbors.trim_into(xs, nl.start, nl.nbr, 0.08, box, out_start, out_nbr)
+    ref = neighbors.brute_force(xs, 0.08, box)
+    for i in range(len(xs)):
+        row = out_nbr[out_start[i]:out_start[i + 1]].tolist()
+        assert row == sorted(row, key=nl.nbr[nl.start[i]:nl.start[i + 1]].tolist().index)
+        assert set(row) == (ref[i] if need[i] else set())
+    assert m == out_start[-1]
+    # the ranges in the order that threads could least afford (each after the one behind it)
+    keep = np.zeros(nl.nbr.size, bool)
+    for i in range(len(xs)):
+        for k in range(nl.start[i], nl.start[i + 1]):
+            keep[k] = nl.nbr[k] in ref[i]
+    worst = np.full_like(nl.nbr, -1)
+    n, chunks = len(xs), 16
+    for c in reversed(range(chunks)):
+        lo, hi = c * n // chunks, (c + 1) * n // chunks
+        for a in range(lo, hi):
+            neighbors._copy_kept.py_func(nl.start, nl.nbr, keep, out_start, worst, a, out_start[hi])
+    assert np.array_equal(worst[:m], out_nbr[:m])

@@ -69,7 +69,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..kernels import dw_dr_shape, dw_over_r, separation, w
-from ..neighbors import trim_lists
+from ..neighbors import trim_into
 from ..records import Pairs
 from ..registry import Registry
 from ..state import LIQUID
@@ -456,12 +456,13 @@ def correction_loop(F, full, cut, S, K, sv, ws, dt, omega, drift0):
     after CHEBYSHEV_DELAY plain sweeps, after a lowered omega, and wherever the max error rose
     since the previous sweep.
 
-    The passes run over the lists cut to (2 + ``sv.trim_margin``) h (neighbors.trim_lists; 0:
+    The passes run over the lists cut to (2 + ``sv.trim_margin``) h (neighbors.trim_into; 0:
     over ``full`` as given): ``cut``, cut so by the caller at positions the particles have
-    moved at most ``drift0`` from since (inf: not cut; they are then cut after the first sweep,
-    as a step that converges in one does not repay the cut), and cut again from the ``full``
-    records.Pairs once the particles may have moved trim_margin h / 2 since: no pair within 2h
-    is then missing, so the sums have the same terms.
+    moved at most ``drift0`` from since (inf: not cut, ``cut`` being arrays as large as
+    ``full`` to cut into; they are then cut after the first sweep, as a step that converges in
+    one does not repay the cut), and cut again from the ``full`` records.Pairs, into the same
+    arrays, once the particles may have moved trim_margin h / 2 since: no pair within 2h is
+    then missing, so the sums have the same terms.
 
     Returns (sweeps, max density error, converged, the relaxation reached, the lists the last
     density pass ran over, the largest move of a particle since they were cut): they hold every
@@ -482,7 +483,7 @@ def correction_loop(F, full, cut, S, K, sv, ws, dt, omega, drift0):
     if cutting:
         lists = cut
         if 2.0 * drift >= trim_margin * h:
-            lists = Pairs(*trim_lists(x, full.start, full.nbr, r_trim, K.box))
+            trim_into(x, full.start, full.nbr, r_trim, K.box, cut.start, cut.nbr)
             drift = 0.0
     if not sv.warm_start:
         F.p[:] = 0.0
@@ -539,7 +540,8 @@ def correction_loop(F, full, cut, S, K, sv, ws, dt, omega, drift0):
         # cut after the first sweep unless cut already, and again once a pair may have closed in
         # by the margin
         if trim and (not cutting or 2.0 * drift >= trim_margin * h):
-            lists = Pairs(*trim_lists(x, full.start, full.nbr, r_trim, K.box))
+            trim_into(x, full.start, full.nbr, r_trim, K.box, cut.start, cut.nbr)
+            lists = cut
             cutting = True
             drift = 0.0
         sweeps += 1
@@ -662,12 +664,13 @@ def restart_near_surface(p, idx, band, depth):
 def correct_positions(F, full, S, K, sv, ws, dt, omega, cut=None, drift=np.inf):
     """The position correction of one step (:func:`correction_loop`) from the full neighbour
     lists ``full`` (records.Pairs).  ``cut``: those lists cut to (2 + TRIM_MARGIN) h (a
-    records.Pairs) at positions the particles have moved at most ``drift`` [m] from since, or
-    None.  Returns (sweeps, max density error, converged, the relaxation reached, the lists the
+    records.Pairs whose arrays are as large as ``full``'s: the correction cuts again into them,
+    neighbors.trim_into) at positions the particles have moved at most ``drift`` [m] from since,
+    or None.  Returns (sweeps, max density error, converged, the relaxation reached, the lists the
     last sweep ran over, the bound on the move since their cut [m]), for a pass that follows at
     these positions."""
     if cut is None:
-        cut, drift = full, np.inf
+        cut, drift = Pairs(np.empty_like(full.start), np.empty_like(full.nbr)), np.inf
     sweeps, err, ok, w_reached, lists, moved = correction_loop(F, full, cut, S, K, sv, ws, float(dt), float(omega),
                                                                float(drift))
     return int(sweeps), float(err), bool(ok), float(w_reached), lists, float(moved)
