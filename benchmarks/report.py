@@ -2,10 +2,10 @@
 
     python benchmarks/report.py
 
-Each ``*.json`` there written by a benchmark (``compare.py``, ``compare_droplets.py``) holds its
-machine, commit and date beside its runs; this page lays them out as tables, one section per
-file, with one metadata line each.  The benchmarks call :func:`write` after a run, so the page
-always shows the latest results; nothing in it is written by hand.
+Each ``*.json`` there written by a benchmark (``compare.py``, ``compare_droplets.py``,
+``scaling.py``) holds its machine, commit and date beside its runs; this page lays them out as
+tables, one section per file, with one metadata line each.  The benchmarks call :func:`write`
+after a run, so the page always shows the latest results; nothing in it is written by hand.
 """
 
 from __future__ import annotations
@@ -32,12 +32,15 @@ interleaved (A B C A B C ...), best of the repeats.
 def sections() -> list[str]:
     import compare
     import compare_droplets
+    import scaling
 
     out = []
     known = [("compare.json", "3D dam break against PySPH and SPlisHSPlasH", "python benchmarks/compare.py",
               compare.table),
              ("compare_droplets.json", "Droplet collision with surface tension", "python benchmarks/compare_droplets.py",
-              compare_droplets.table)]
+              compare_droplets.table),
+             ("scaling.json", "Cost against problem size", "python benchmarks/scaling.py --steps 3 "
+              "--json benchmarks/results/scaling.json --plot docs/images/scaling.png", scaling.page_table)]
     for name, title, command, table in known:
         path = HERE / "results" / name
         if not path.exists():

@@ -9,8 +9,9 @@ liquid and wall particles, correction sweeps per step, particle-steps/s, particl
 seconds per simulated second and peak resident memory per particle (walls counted).  A cost
 linear in N keeps particle-steps/s flat down a case's rows; sweeps per step growing with N is
 the pressure solve's share of the growth (the hydrostatic problem: these first steps are a
-column at rest).  ``--json`` keeps the rows, ``--plot`` draws particle-steps/s and sweeps per step
-against N.  Nothing here is a test; timings vary by ~10 % run to run on a shared 2-core machine.
+column at rest).  ``--json`` keeps the rows (at ``benchmarks/results/scaling.json`` they
+also refresh docs/performance.md, benchmarks/report.py), ``--plot`` draws particle-steps/s and
+sweeps per step against N.  Nothing here is a test; timings vary by ~10 % run to run on a shared 2-core machine.
 """
 
 from __future__ import annotations
@@ -21,7 +22,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+from shizuku.io.provenance import provenance
+
 HERE = Path(__file__).resolve().parent
+RESULT = HERE / "results" / "scaling.json"
 
 
 def measure(case: str, n: int, steps: int) -> dict:
@@ -45,6 +49,7 @@ def table(rows: list[dict]) -> str:
         lines.append(f"{r['case']:12s} {r['particles']:>9d} {r['wall_particles']:>9d} {r['iterations_mean']:>11.1f} "
                      f"{r['particle_steps_per_s']:>10.3g} {r['particle_sweeps_per_s']:>11.3g} "
                      f"{r['wall_seconds_per_simulated_second']:>12.4g} {r['peak_rss_bytes_per_particle']:>10.0f}")
+    lines += ["", "![particle-steps/s and sweeps per step against N](images/scaling.png)"]
     return "\n".join(lines)
 
 
@@ -86,9 +91,33 @@ def main() -> None:
     print()
     print(table(rows))
     if args.json:
-        args.json.write_text(json.dumps(rows, indent=2) + "\n")
+        args.json.write_text(json.dumps({**provenance(), "steps": args.steps, "rows": rows}, indent=2) + "\n")
     if args.plot:
         plot(rows, args.plot)
+    if args.json and args.json.resolve() == RESULT.resolve():
+        import report
+
+        print(report.write())
+
+
+def page_table(summary: dict) -> str:
+    """The rows of a result file as the performance page's Markdown table (report.py)."""
+    lines = [f"The first {summary['steps']} timed steps of each case from rest (after two untimed ones), "
+             "each row in its own process; peak memory is the process's resident peak (interpreter "
+             "and compiled kernels included) over all particles, walls counted.",
+             "",
+             "| case | liquid | walls | sweeps/step | particle-steps/s | particle-sweeps/s | wall s / simulated s "
+             "| peak memory [MB] | bytes/particle |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in summary["rows"]:
+        if "error" in r:
+            lines.append(f"| {r['case']} | {r['requested']} | failed: {r['error']} | | | | | | |")
+            continue
+        lines.append(f"| {r['case']} | {r['particles']:,} | {r['wall_particles']:,} | {r['iterations_mean']:.1f} "
+                     f"| {r['particle_steps_per_s']:.3g} | {r['particle_sweeps_per_s']:.3g} "
+                     f"| {r['wall_seconds_per_simulated_second']:.4g} | {r['peak_rss_mb']:.0f} "
+                     f"| {r['peak_rss_bytes_per_particle']:.0f} |")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":
