@@ -49,7 +49,6 @@ def table(rows: list[dict]) -> str:
         lines.append(f"{r['case']:12s} {r['particles']:>9d} {r['wall_particles']:>9d} {r['iterations_mean']:>11.1f} "
                      f"{r['particle_steps_per_s']:>10.3g} {r['particle_sweeps_per_s']:>11.3g} "
                      f"{r['wall_seconds_per_simulated_second']:>12.4g} {r['peak_rss_bytes_per_particle']:>10.0f}")
-    lines += ["", "![particle-steps/s and sweeps per step against N](images/scaling.png)"]
     return "\n".join(lines)
 
 
@@ -117,6 +116,7 @@ def page_table(summary: dict) -> str:
                      f"| {r['particle_steps_per_s']:.3g} | {r['particle_sweeps_per_s']:.3g} "
                      f"| {r['wall_seconds_per_simulated_second']:.4g} | {r['peak_rss_mb']:.0f} "
                      f"| {r['peak_rss_bytes_per_particle']:.0f} |")
+    lines += ["", "![particle-steps/s and sweeps per step against N](images/scaling.png)"]
     return "\n".join(lines)
 
 
