@@ -413,13 +413,24 @@ def _gather_kept(start, nbr, keep, offsets, out, chunks):
             _copy_kept(start, nbr, keep, offsets, out, a, offsets[hi])
 
 
+def room_to_cut(start: np.ndarray, nbr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Arrays that any cut of the CSR lists (start, nbr) fits in (:func:`trim_into`)."""
+    return np.empty_like(start), np.empty_like(nbr)
+
+
 @njit(cache=True)
 def trim_into(x, start, nbr, radius, box, out_start, out_nbr):
-    """:func:`trim_lists` written into given arrays: ``out_start`` (N+1,) and ``out_nbr`` with
-    room for ``nbr``'s entries (a cut never has more), which may hold an earlier cut: it is
-    overwritten, so one pair of arrays serves every cut of a step.  A pass marks the pairs kept
-    (a temporary byte per entry), a second copies them.  Returns the cut's entries; (out_start,
-    out_nbr) are its lists as they are (a pass reads rows through ``out_start`` only)."""
+    """CSR lists (start, nbr) cut to the pairs closer than ``radius`` (< the list radius), every
+    row in its order, written into ``out_start`` (N+1,) and ``out_nbr`` with room for ``nbr``'s
+    entries (:func:`room_to_cut`), which may hold an earlier cut: it is overwritten, so one pair
+    of arrays serves every cut of a step.  A pair loop over the cut sums the same terms in the
+    same order as over the full lists, as long as no pair within its support has moved in from
+    beyond ``radius`` (the caller tracks that).  The lists carry the skin, 34 % of their entries
+    at 2.3 h in a flow (on a lattice at rest 1-2 %), which every pass tests and rejects; the
+    position correction runs its sweeps over lists cut to 2h plus a small margin instead
+    (pressure_correction.correction_loop).  A pass marks the pairs kept (a temporary byte per
+    entry), a second copies them.  Returns the cut's entries; (out_start, out_nbr) are its lists
+    as they are (a pass reads rows through ``out_start`` only)."""
     n = start.shape[0] - 1
     keep = np.empty(nbr.shape[0], np.bool_)
     out_start[0] = 0
@@ -428,20 +439,6 @@ def trim_into(x, start, nbr, radius, box, out_start, out_nbr):
         out_start[a + 1] += out_start[a]
     _gather_kept(start, nbr, keep, out_start, out_nbr, GATHER_RANGES)
     return out_start[n]
-
-
-def trim_lists(x, start, nbr, radius, box):
-    """CSR lists (start, nbr) cut to the pairs closer than ``radius`` (< the list radius), every
-    row in its order: a pair loop over them sums the same terms in the same order as over the
-    full lists, as long as no pair within its support has moved in from beyond ``radius`` (the
-    caller tracks that).  The lists carry the skin, 34 % of their entries at 2.3 h in a flow
-    (on a lattice at rest 1-2 %), which every pass tests and rejects; the position
-    correction runs its sweeps over lists cut to 2h plus a small margin instead
-    (pressure_correction.correction_loop).  New arrays (:func:`trim_into` reuses given ones)."""
-    out_start = np.empty_like(start)
-    out_nbr = np.empty_like(nbr)
-    m = trim_into(x, start, nbr, float(radius), box, out_start, out_nbr)
-    return out_start, out_nbr[:m]
 
 
 def brute_force(x: np.ndarray, radius: float, box: np.ndarray) -> list[set[int]]:

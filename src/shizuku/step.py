@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from .neighbors import trim_into
+from .neighbors import room_to_cut, trim_into
 from .physics import body_forces, pressure_correction, shifting, surface, viscosity, walls
 from .physics.pressure_correction import Scratch, Solver
 from .physics.projection import Projection, ProjectionSettings
@@ -172,7 +172,7 @@ class Lists:
 
     def _cut(self, x, radius: float) -> Pairs:
         if self.cut_arrays is None:
-            self.cut_arrays = Pairs(np.empty_like(self.nl.start), np.empty_like(self.nl.nbr))
+            self.cut_arrays = Pairs(*room_to_cut(self.nl.start, self.nl.nbr))
         trim_into(x, self.nl.start, self.nl.nbr, float(radius), self.box, *self.cut_arrays)
         return self.cut_arrays   # (its rows end at start[a + 1]: the entries past the cut's are never read)
 

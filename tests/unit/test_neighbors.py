@@ -161,14 +161,15 @@ def test_only_needed_particles_get_lists():
 
 
 def test_trimmed_lists_keep_the_close_pairs_in_order():
-    """trim_lists: every row keeps exactly its neighbours closer than the cut radius, in order."""
+    """trim_into: every row keeps exactly its neighbours closer than the cut radius, in order."""
     rng = np.random.default_rng(7)
     box = np.array([1.0, 0.0, 0.0])
     x = rng.uniform(0, 1, (600, 3))
     order, grid, start = neighbors.sort_order(x, 0.15, np.zeros(3), np.ones(3), (True, False, False))
     xs = np.ascontiguousarray(x[order])
     nl = neighbors.build_lists(xs, np.ones(len(xs), bool), grid, start, 0.15, (True, False, False), box)
-    ts, tn = neighbors.trim_lists(xs, nl.start, nl.nbr, 0.1, box)
+    ts, tn = neighbors.room_to_cut(nl.start, nl.nbr)
+    neighbors.trim_into(xs, nl.start, nl.nbr, 0.1, box, ts, tn)
     ref = neighbors.brute_force(xs, 0.1, box)
     for i in range(len(xs)):
         row = nl.nbr[nl.start[i]:nl.start[i + 1]]
@@ -181,22 +182,21 @@ def test_trimmed_lists_keep_the_close_pairs_in_order():
 
 def test_a_cut_into_arrays_that_hold_an_earlier_cut_is_that_of_new_arrays():
     """trim_into over arrays holding a cut at other positions and another radius (the step's one
-    pair of cut arrays, step.Lists) gives the cut that trim_lists makes into new arrays."""
+    pair of cut arrays, step.Lists) gives the cut that it makes into new arrays."""
     rng = np.random.default_rng(11)
     box = np.zeros(3)
     x = rng.uniform(0, 1, (500, 3))
     order, grid, start = neighbors.sort_order(x, 0.15, np.zeros(3), np.ones(3), (False,) * 3)
     xs = np.ascontiguousarray(x[order])
     nl = neighbors.build_lists(xs, np.ones(len(xs), bool), grid, start, 0.15, (False,) * 3, box)
-    out_start = np.empty_like(nl.start)
-    out_nbr = np.empty_like(nl.nbr)
+    out_start, out_nbr = neighbors.room_to_cut(nl.start, nl.nbr)
     m = neighbors.trim_into(xs, nl.start, nl.nbr, 0.14, box, out_start, out_nbr)
     assert m == out_start[-1] and 0 < m < nl.nbr.size
     moved = xs + rng.normal(0, 0.01, xs.shape)
     m2 = neighbors.trim_into(moved, nl.start, nl.nbr, 0.1, box, out_start, out_nbr)
-    ts, tn = neighbors.trim_lists(moved, nl.start, nl.nbr, 0.1, box)
-    assert m2 == tn.size < m
-    assert np.array_equal(out_start, ts) and np.array_equal(out_nbr[:m2], tn)
+    ts, tn = neighbors.room_to_cut(nl.start, nl.nbr)
+    assert neighbors.trim_into(moved, nl.start, nl.nbr, 0.1, box, ts, tn) == m2 < m
+    assert np.array_equal(out_start, ts) and np.array_equal(out_nbr[:m2], tn[:m2])
 
 
 def test_a_cut_with_empty_rows_between_the_rows_is_exact():

@@ -69,7 +69,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..kernels import dw_dr_shape, dw_over_r, separation, w
-from ..neighbors import trim_into
+from ..neighbors import room_to_cut, trim_into
 from ..records import Pairs
 from ..registry import Registry
 from ..state import LIQUID
@@ -670,7 +670,7 @@ def correct_positions(F, full, S, K, sv, ws, dt, omega, cut=None, drift=np.inf):
     last sweep ran over, the bound on the move since their cut [m]), for a pass that follows at
     these positions."""
     if cut is None:
-        cut, drift = Pairs(np.empty_like(full.start), np.empty_like(full.nbr)), np.inf
+        cut, drift = Pairs(*room_to_cut(full.start, full.nbr)), np.inf
     sweeps, err, ok, w_reached, lists, moved = correction_loop(F, full, cut, S, K, sv, ws, float(dt), float(omega),
                                                                float(drift))
     return int(sweeps), float(err), bool(ok), float(w_reached), lists, float(moved)
