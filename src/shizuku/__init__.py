@@ -7,10 +7,14 @@ and solidification (after Shigeta, Agawa, Hongo, Izawa & Fukunishi, Tohoku Unive
     res.summary["pressure_rms_error"], res.diagnostics["density_error_max"]
 """
 
-from .config import Config, builtin_cases, config_to_toml, load_case
-from .errors import CaseError, ShizukuError, SimulationError
-from .run import Interrupted, Result, resume, run
-from .state import FIELDS, ParticleState
+from .kernel_cache import drop_stale as _drop_stale
+
+_drop_stale()   # before any kernel is loaded: numba would reuse one compiled from older sources
+
+from .config import Config, builtin_cases, config_to_toml, load_case  # noqa: E402
+from .errors import CaseError, ShizukuError, SimulationError  # noqa: E402
+from .run import Interrupted, Result, resume, run  # noqa: E402
+from .state import FIELDS, ParticleState  # noqa: E402
 
 __version__ = "0.1.0"
 __all__ = ["load_case", "Config", "config_to_toml", "builtin_cases", "run", "resume", "Result",
