@@ -1,17 +1,20 @@
 """How the cost grows with the problem: throughput.py over particle counts, in one table.
 
     python benchmarks/scaling.py [--particles 10000 100000 1000000] [--cases dam-break hydrostatic]
-                                 [--steps 10] [--json results/scaling.json] [--plot scaling.png]
+                                 [--steps 10] [--json results/scaling.json] [--plot scaling.png] [--merge]
 
 Each (case, N) is measured in its own process (``throughput.py``: the first steps of the case
 from rest after two untimed ones, so its peak memory is its own) and printed as one row:
 liquid and wall particles, correction sweeps per step, particle-steps/s, particle-sweeps/s, wall
-seconds per simulated second and peak resident memory per particle (walls counted).  A cost
+seconds per simulated second, peak resident memory per particle (walls counted) and, for the
+tank, the rms pressure error against rho g (H - z).  A cost
 linear in N keeps particle-steps/s flat down a case's rows; sweeps per step growing with N is
 the pressure solve's share of the growth (the hydrostatic problem: these first steps are a
 column at rest).  ``--json`` keeps the rows (at ``benchmarks/results/scaling.json`` they
 also refresh docs/performance.md, benchmarks/report.py), ``--plot`` draws particle-steps/s and
-sweeps per step against N.  Nothing here is a test; timings vary by ~10 % run to run on a shared 2-core machine.
+sweeps per step against N, ``--merge`` measures some rows again into an existing file.  The
+first steps are a low estimate for the tank: a column 34 particles deep at rest takes 36 sweeps
+in its first step and 138 a step from its third on.  Nothing here is a test; timings vary by ~10 % run to run on a shared 2-core machine.
 """
 
 from __future__ import annotations
@@ -38,9 +41,15 @@ def measure(case: str, n: int, steps: int) -> dict:
     return row
 
 
+def rms_error(r: dict) -> str:
+    """The row's rms pressure error against rho g (H - z) in % of rho g H (the tank), or '-'."""
+    e = r.get("case_figures", {}).get("pressure_rms_error")
+    return "-" if e is None else f"{100 * e:.2f} %"
+
+
 def table(rows: list[dict]) -> str:
     head = (f"{'case':12s} {'liquid':>9s} {'walls':>9s} {'sweeps/step':>11s} {'p-steps/s':>10s} "
-            f"{'p-sweeps/s':>11s} {'wall s/sim s':>12s} {'B/particle':>10s}")
+            f"{'p-sweeps/s':>11s} {'wall s/sim s':>12s} {'B/particle':>10s} {'rms P err':>9s}")
     lines = [head, "-" * len(head)]
     for r in rows:
         if "error" in r:
@@ -48,7 +57,8 @@ def table(rows: list[dict]) -> str:
             continue
         lines.append(f"{r['case']:12s} {r['particles']:>9d} {r['wall_particles']:>9d} {r['iterations_mean']:>11.1f} "
                      f"{r['particle_steps_per_s']:>10.3g} {r['particle_sweeps_per_s']:>11.3g} "
-                     f"{r['wall_seconds_per_simulated_second']:>12.4g} {r['peak_rss_bytes_per_particle']:>10.0f}")
+                     f"{r['wall_seconds_per_simulated_second']:>12.4g} {r['peak_rss_bytes_per_particle']:>10.0f} "
+                     f"{rms_error(r):>9s}")
     return "\n".join(lines)
 
 
@@ -81,12 +91,24 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=10, help="timed steps per row")
     ap.add_argument("--json", type=Path, default=None, help="write the rows here")
     ap.add_argument("--plot", type=Path, default=None, help="draw them here (PNG)")
+    ap.add_argument("--merge", action="store_true",
+                    help="keep the rows of the --json file that this run does not measure (same case and "
+                         "requested N replaced), so that one row can be measured again")
     args = ap.parse_args()
     rows = []
     for case in args.cases:
         for n in args.particles:
             rows.append(measure(case, n, args.steps))
             print(table(rows[-1:]).splitlines()[-1], flush=True)
+    if args.merge and args.json and args.json.is_file():
+        old = json.loads(args.json.read_text())
+        if old.get("steps") != args.steps:
+            raise SystemExit(f"scaling.py --merge: {args.json} holds rows of {old.get('steps')} timed steps, "
+                             f"this run {args.steps}")
+        new = {(r["case"], r["requested"]): r for r in rows}
+        kept = [r for r in old["rows"] if (r["case"], r["requested"]) not in new]
+        order = {c: i for i, c in enumerate(dict.fromkeys([r["case"] for r in old["rows"]] + args.cases))}
+        rows = sorted(kept + rows, key=lambda r: (order[r["case"]], r["requested"]))
     print()
     print(table(rows))
     if args.json:
@@ -103,19 +125,20 @@ def page_table(summary: dict) -> str:
     """The rows of a result file as the performance page's Markdown table (report.py)."""
     lines = [f"The first {summary['steps']} timed steps of each case from rest (after two untimed ones), "
              "each row in its own process; peak memory is the process's resident peak (interpreter "
-             "and compiled kernels included) over all particles, walls counted.",
+             "and compiled kernels included) over all particles, walls counted; the rms pressure error "
+             "is the tank's, against rho g (H - z), in % of rho g H after those steps.",
              "",
              "| case | liquid | walls | sweeps/step | particle-steps/s | particle-sweeps/s | wall s / simulated s "
-             "| peak memory [MB] | bytes/particle |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| peak memory [MB] | bytes/particle | rms pressure error |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in summary["rows"]:
         if "error" in r:
-            lines.append(f"| {r['case']} | {r['requested']} | failed: {r['error']} | | | | | | |")
+            lines.append(f"| {r['case']} | {r['requested']} | failed: {r['error']} | | | | | | | |")
             continue
         lines.append(f"| {r['case']} | {r['particles']:,} | {r['wall_particles']:,} | {r['iterations_mean']:.1f} "
                      f"| {r['particle_steps_per_s']:.3g} | {r['particle_sweeps_per_s']:.3g} "
                      f"| {r['wall_seconds_per_simulated_second']:.4g} | {r['peak_rss_mb']:.0f} "
-                     f"| {r['peak_rss_bytes_per_particle']:.0f} |")
+                     f"| {r['peak_rss_bytes_per_particle']:.0f} | {rms_error(r)} |")
     lines += ["", "![particle-steps/s and sweeps per step against N](images/scaling.png)"]
     return "\n".join(lines)
 

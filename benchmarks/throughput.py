@@ -9,7 +9,9 @@ which is what must stay flat as N grows — these first steps of a column at res
 hydrostatic problem, whose sweeps grow with the column's height in particles, so
 particle-steps/s alone falls with N), wall seconds per simulated second, the threads, and the
 process's peak resident memory (the whole process, interpreter and compiled kernels included)
-per particle, wall particles counted.  The first call compiles the kernels (cached afterwards);
+per particle, wall particles counted, and the case's own figures where its analysis gives them at
+that time (the tank's pressure_rms_error).  The spacing divides the periods of a periodic case
+(the tank) into whole spacings.  The first call compiles the kernels (cached afterwards);
 the warm-up steps are excluded from the timing.
 """
 
@@ -26,6 +28,35 @@ import shizuku
 from shizuku.run import Simulation
 
 
+def spacing(base, particles: int) -> float:
+    """The particle spacing that fills body[0] with about ``particles`` particles and divides every
+    periodic period of the domain into whole spacings (a lattice that does not fit its period
+    leaves a seam of wider spacing, whose low density the correction does not see)."""
+    b = base.body[0]
+    vol = (b.hi[0] - b.lo[0]) * (b.hi[1] - b.lo[1]) * (b.hi[2] - b.lo[2])
+    dx = (vol / particles) ** (1 / 3)
+    periods = [base.domain.hi[k] - base.domain.lo[k] for k in range(3) if base.domain.periodic[k]]
+    if periods:
+        dx = periods[0] / max(1, round(periods[0] / dx))
+        for L in periods[1:]:
+            if abs(L / dx - round(L / dx)) > 1e-6:
+                raise SystemExit(f"throughput.py: no spacing near {dx:.4g} m divides both periods {periods[0]} m and "
+                                 f"{L} m of case {base.case.name!r} into whole spacings")
+    return dx
+
+
+def case_figures(cfg, sim) -> dict:
+    """The case's own scalar figures at the end of the timed steps (its analysis, e.g. the
+    hydrostatic tank's pressure_rms_error), or {} where its analysis needs a whole run."""
+    from shizuku.analysis import analyse
+
+    try:
+        fig = analyse(cfg, sim.state, sim.t)
+    except Exception:   # an analysis of a whole run (a front against time, say) has nothing to say here
+        return {}
+    return {k: v for k, v in fig.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--particles", type=int, default=50000, help="liquid particles (approximate)")
@@ -34,9 +65,7 @@ def main() -> None:
     ap.add_argument("--warmup", type=int, default=2, help="untimed steps before them")
     args = ap.parse_args()
     base = shizuku.load_case(args.case)
-    b = base.body[0]
-    vol = (b.hi[0] - b.lo[0]) * (b.hi[1] - b.lo[1]) * (b.hi[2] - b.lo[2])
-    dx = (vol / args.particles) ** (1 / 3)
+    dx = spacing(base, args.particles)
     cfg = shizuku.load_case(args.case, overrides={"numerics.dx": dx})
     sim = Simulation(cfg, None)
     sim.initialise()
@@ -59,6 +88,7 @@ def main() -> None:
         "wall_seconds_per_simulated_second": wall / (sim.t - t_sim0),
         "simulated_time": sim.t - t_sim0, "wall_time_s": wall,
         "peak_rss_mb": peak / 2**20, "peak_rss_bytes_per_particle": peak / sim.state.n,
+        "case_figures": case_figures(cfg, sim),
     }, indent=2))
 
 
