@@ -47,6 +47,14 @@ def rms_error(r: dict) -> str:
     return "-" if e is None else f"{100 * e:.2f} %"
 
 
+def warm_cache(cases: list[str]) -> None:
+    """One small untimed run of each case first, so that numba's cache holds every kernel and no
+    measured process compiles (a compile would count in the first row's peak memory)."""
+    for case in cases:
+        subprocess.run([sys.executable, str(HERE / "throughput.py"), "--case", case, "--particles", "2000",
+                        "--steps", "1"], capture_output=True, text=True)
+
+
 def table(rows: list[dict]) -> str:
     head = (f"{'case':12s} {'liquid':>9s} {'walls':>9s} {'sweeps/step':>11s} {'p-steps/s':>10s} "
             f"{'p-sweeps/s':>11s} {'wall s/sim s':>12s} {'B/particle':>10s} {'rms P err':>9s}")
@@ -95,6 +103,7 @@ def main() -> None:
                     help="keep the rows of the --json file that this run does not measure (same case and "
                          "requested N replaced), so that one row can be measured again")
     args = ap.parse_args()
+    warm_cache(args.cases)
     rows = []
     for case in args.cases:
         for n in args.particles:

@@ -10,8 +10,9 @@ hydrostatic problem, whose sweeps grow with the column's height in particles, so
 particle-steps/s alone falls with N), wall seconds per simulated second, the threads, and the
 process's peak resident memory (the whole process, interpreter and compiled kernels included)
 per particle, wall particles counted, and the case's own figures where its analysis gives them at
-that time (the tank's pressure_rms_error).  The spacing divides the periods of a periodic case
-(the tank) into whole spacings.  The first call compiles the kernels (cached afterwards);
+that time (the tank's pressure_rms_error).  The spacing divides into whole spacings the
+extents of the body that span the domain (the tank's periods, the dam-break column's depth
+across its tank).  The first call compiles the kernels (cached afterwards);
 the warm-up steps are excluded from the timing.
 """
 
@@ -29,19 +30,26 @@ from shizuku.run import Simulation
 
 
 def spacing(base, particles: int) -> float:
-    """The particle spacing that fills body[0] with about ``particles`` particles and divides every
-    periodic period of the domain into whole spacings (a lattice that does not fit its period
-    leaves a seam of wider spacing, whose low density the correction does not see)."""
+    """The particle spacing that fills body[0] with about ``particles`` particles and divides
+    into whole spacings each of its extents that spans the domain from side to side (a period
+    of a periodic case, or the width of the walls' box, as the dam break's column spans its
+    tank's depth): a lattice that does not fit there leaves a seam of wider spacing against the
+    period or a gap against the wall, whose particles read a low density."""
     b = base.body[0]
-    vol = (b.hi[0] - b.lo[0]) * (b.hi[1] - b.lo[1]) * (b.hi[2] - b.lo[2])
-    dx = (vol / particles) ** (1 / 3)
-    periods = [base.domain.hi[k] - base.domain.lo[k] for k in range(3) if base.domain.periodic[k]]
-    if periods:
-        dx = periods[0] / max(1, round(periods[0] / dx))
-        for L in periods[1:]:
+    size = [b.hi[k] - b.lo[k] for k in range(3)]
+    dx = (size[0] * size[1] * size[2] / particles) ** (1 / 3)
+    if base.domain.lo is not None and base.domain.hi is not None:
+        span = [base.domain.hi[k] - base.domain.lo[k] for k in range(3)]
+    else:
+        box = next((w for w in base.wall if getattr(w, "shape", None) == "box"), None)
+        span = [box.hi[k] - box.lo[k] for k in range(3)] if box is not None else [None] * 3
+    fitted = [size[k] for k in range(3) if span[k] is not None and abs(size[k] - span[k]) < 1e-12 * span[k]]
+    if fitted:
+        dx = fitted[0] / max(1, round(fitted[0] / dx))
+        for L in fitted[1:]:
             if abs(L / dx - round(L / dx)) > 1e-6:
-                raise SystemExit(f"throughput.py: no spacing near {dx:.4g} m divides both periods {periods[0]} m and "
-                                 f"{L} m of case {base.case.name!r} into whole spacings")
+                raise SystemExit(f"throughput.py: no spacing near {dx:.4g} m divides both {fitted[0]} m and {L} m of "
+                                 f"case {base.case.name!r}'s body[0] into whole spacings")
     return dx
 
 
