@@ -13,8 +13,8 @@ the pressure solve's share of the growth (the hydrostatic problem: these first s
 column at rest).  ``--json`` keeps the rows (at ``benchmarks/results/scaling.json`` they
 also refresh docs/performance.md, benchmarks/report.py), ``--plot`` draws particle-steps/s and
 sweeps per step against N, ``--merge`` measures some rows again into an existing file.  The
-first steps are a low estimate for the tank: a column 34 particles deep at rest takes 36 sweeps
-in its first step and 138 a step from its third on.  Nothing here is a test; timings vary by ~10 % run to run on a shared 2-core machine.
+first steps are a low estimate for the tank, whose sweeps a step rise after them (docs/method.md,
+known limitations, gives the 10k tank past its first steps).  Nothing here is a test; timings vary by ~10 % run to run on a shared 2-core machine.
 """
 
 from __future__ import annotations

@@ -55,13 +55,10 @@ def spacing(base, particles: int) -> float:
 
 def case_figures(cfg, sim) -> dict:
     """The case's own scalar figures at the end of the timed steps (its analysis, e.g. the
-    hydrostatic tank's pressure_rms_error), or {} where its analysis needs a whole run."""
+    hydrostatic tank's pressure_rms_error)."""
     from shizuku.analysis import analyse
 
-    try:
-        fig = analyse(cfg, sim.state, sim.t)
-    except Exception:   # an analysis of a whole run (a front against time, say) has nothing to say here
-        return {}
+    fig = analyse(cfg, sim.state, sim.t)
     return {k: v for k, v in fig.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
 
 
