@@ -33,7 +33,7 @@ PICTURES = {
     "oscillating-droplet": ("Velocity", 0.065, "a quarter period in: the l = 2 flow at its fastest"),
     "dam-break": ("Velocity", 0.15, "the column collapsing, 0.15 s in"),
     "hydrostatic": ("Pressure", 0.1, "the layer at rest: pressure growing with depth"),
-    "tank-at-rest": ("Velocity", 1.0, "1 s in: the particle-scale flow that has grown from the floor "
+    "tank-at-rest": ("Pressure", 1.0, "1 s in: the pressure growing with depth, walls on every side "
                      "(grey: the wall particles)"),
     "poiseuille": ("Velocity", 0.5, "the flow between the plates, near its steady profile"),
     "conduction-slab": ("Temperature", 50.0, "the bar cooling from its cold face"),

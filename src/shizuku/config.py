@@ -105,8 +105,8 @@ class SolverSection(_Section):
         "(1 - density_relaxation) div v / dt + density_relaxation (rho0 - rho) / (rho0 dt^2), solved by conjugate "
         "gradients with the pressure beyond the free surface given: 0, or with surface tension its Laplace pressure "
         "gamma kappa (surface_tension.model = 'laplace-pressure' is then required); Cummins & Rudman 1999, Asai et al. "
-        "2012; free liquid without walls or solids so far, and solver.warm_start = false; docs/method.md gives its "
-        "measured figures)")
+        "2012; walls and solids at rest take the liquid's pressure continued hydrostatically, a Neumann condition; "
+        "no phase change so far, and solver.warm_start = false; docs/method.md gives its measured figures)")
     density_relaxation: float = _f(
         0.1, "-", "with scheme = 'projection': the weight alpha of the density-invariance source (the summation "
         "density's error: both signs below the surface particles; on them, where the support is truncated, a "
@@ -487,10 +487,9 @@ class Config(_Section):
                              "detection, which runs only with surface tension (surface_tension.coefficient > 0) or "
                              "shifting (shifting.method != 'none')")
         if _correction.SCHEMES.name(self.solver.scheme) == "Asai2012":
-            if self.wall or self.phase_change.enabled:
-                raise ValueError("solver.scheme = 'projection' runs liquid without walls or solids so far (its "
-                                 "pressure has no wall condition yet): use scheme = 'position-correction' with "
-                                 "[[wall]] tables or phase change")
+            if self.phase_change.enabled:
+                raise ValueError("solver.scheme = 'projection' runs liquid and walls without phase change so far: "
+                                 "use scheme = 'position-correction' with phase change")
             if self.surface_tension.coefficient == 0.0 and self.shifting.method == "none":
                 raise ValueError("solver.scheme = 'projection' gives the free-surface particles their pressure, so it "
                                  "needs the free-surface detection, which runs only with surface tension "

@@ -45,7 +45,7 @@ def test_divergence_exact_for_a_linear_field(jitter):
     src, rho = np.zeros(n), np.zeros(n)
     band = np.full(n, 2, np.int8)        # below the surface layer alpha = 0 leaves the divergence alone
     dt = 1e-3
-    pj.sources(fields(s), pairs(sim.nl), sim.par.kernel, band, 1000.0, dt, 0.0, src, rho)
+    pj.sources(fields(s), pairs(sim.nl), sim.par.kernel, band, 1000.0, dt, 0.0, src, rho, np.zeros(3))
     liq = s.phase == LIQUID
     assert np.allclose(src[liq] * dt, np.trace(A), rtol=1e-9, atol=1e-9)
 
@@ -60,11 +60,12 @@ def test_uniform_void_pressure_is_balanced(jitter):
     vol = np.zeros(s.n)
     vol[liq] = s.m[liq] / 1000.0
     acc = np.zeros((s.n, 3))
-    pj.pressure_acceleration(fields(s), pairs(sim.nl), liq, sim.par.kernel, vol, p_void, (2.0, 1.3), _band(sim), acc)
+    pj.pressure_acceleration(fields(s), pairs(sim.nl), liq, sim.par.kernel, vol, p_void,
+                             sim.par.projection._replace(beta_grad=(2.0, 1.3)), _band(sim), acc)
     assert np.abs(acc).max() < 1e-12
     # without the void's share the surface particles would be pushed out (the check can fail)
-    pj.pressure_acceleration(fields(s), pairs(sim.nl), liq, sim.par.kernel, vol, np.zeros(s.n), (2.0, 1.3), _band(sim),
-                             acc)
+    pj.pressure_acceleration(fields(s), pairs(sim.nl), liq, sim.par.kernel, vol, np.zeros(s.n),
+                             sim.par.projection._replace(beta_grad=(2.0, 1.3)), _band(sim), acc)
     assert np.abs(acc).max() > 1.0
 
 
@@ -100,7 +101,7 @@ def test_laplacian_exact_for_a_quadratic_on_the_lattice():
     indices = np.zeros(offset[-1], np.int64)
     data = np.zeros(offset[-1])
     rhs = np.zeros(rows.size)
-    pj._fill(s.x, s.m, s.phase, P, par.kernel, 1000.0, par.projection.d_full, (1.0, 1.0), _band(sim), unknown, rows,
+    pj._fill(s.x, s.m, s.phase, P, par.kernel, par.projection._replace(beta=(1.0, 1.0)), _band(sim), unknown, rows,
              offset, np.zeros(n), np.zeros(n), indices, data, rhs)
     diag = data[offset[:-1]]
     A = csr_matrix((data, indices, offset), shape=(rows.size, rows.size))
@@ -133,7 +134,7 @@ def test_projection_removes_most_of_a_divergence(jitter, left):
     band = _band(sim)
     n = s.n
     src, rho = np.zeros(n), np.zeros(n)
-    pj.sources(fields(s), pairs(sim.nl), par.kernel, band, 1000.0, dt, 0.0, src, rho)
+    pj.sources(fields(s), pairs(sim.nl), par.kernel, band, 1000.0, dt, 0.0, src, rho, np.zeros(3))
     deep = band[liq] >= 2
     before = np.abs(src[liq][deep]).mean()
     x0 = s.x.copy()
@@ -141,7 +142,7 @@ def test_projection_removes_most_of_a_divergence(jitter, left):
     proj.project(s, pairs(sim.nl), liq, par.kernel, par.projection._replace(alpha=0.0), dt, band, np.zeros(n),
                  np.zeros((n, 3)), True)
     s.v[liq] += (s.x[liq] - x0[liq]) / dt
-    pj.sources(fields(s), pairs(sim.nl), par.kernel, band, 1000.0, dt, 0.0, src, rho)
+    pj.sources(fields(s), pairs(sim.nl), par.kernel, band, 1000.0, dt, 0.0, src, rho, np.zeros(3))
     after = np.abs(src[liq][deep]).mean()
     assert after < left * before      # (more than a support below the surface)
 

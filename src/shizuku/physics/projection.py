@@ -25,14 +25,30 @@ not fill:
   div(grad P / rho)_a = (2 / rho0) sum_b V_b (P_a - P_b) F_ab, F_ab = (dW/dr / r) r^2/(r^2 + eta^2),
   normalised so that it is exact for z^2 on the lattice (kernels.lattice_moments, L); a row's
   missing share of the full lattice's diagonal couples it to P_void (:func:`_fill`);
-* the gradient is grad P_a = sum_b V_b (P_b - P_a) grad_a W_ab + beta (P_void,a - P_a) sum_void V grad W,
+* the gradient of a particle whose support reaches the void (band 0 and 1) is
+  grad P_a = sum_b V_b (P_b - P_a) grad_a W_ab + beta (P_void,a - P_a) sum_void V grad W,
   the void's share being minus the liquid's sum (:func:`pressure_acceleration`), so a pressure
   equal to P_void everywhere exerts no force at any arrangement of the particles: a drop whose
   surface carries a uniform gamma kappa is balanced by construction.
 
-In both the void's share is weighted by beta (:func:`void_weights`, 2.04 on the surface particles
-at h = 1.2 dx), which puts P_void on the surface dx/2 beyond the outer particles' centres rather
-than where the void's share sits on average (1.02 dx beyond them).
+The void's share is weighted by beta (:func:`void_weights` for the Laplacian, 2.04 on the
+surface particles at h = 1.2 dx; :func:`gradient_void_weights` for the gradient, 2.09), which
+puts P_void on the surface dx/2 beyond the outer particles' centres rather than where the void's
+share sits on average (1.02 dx beyond them).  Deeper down, where the support holds no void
+(band >= 2), the gradient is renormalised, grad P_a = B_a^-1 sum_b V_b (P_b - P_a) grad_a W_ab with
+B_a = sum_b V_b (x_b - x_a) (x) grad_a W_ab (Bonet & Lok 1999, Comput. Methods Appl. Mech. Eng.
+180, 97): exact for a linear pressure at any arrangement of the particles, so the hydrostatic
+pressure balances gravity whatever the particles' positions next to a wall (without it a liquid
+at rest in a walled tank sets off a circulation that grows e-fold every ~7 ms).  The pressure force divides by rho0, the density of
+the Poisson equation (1), not by a surface particle's truncated summation density.
+
+Walls and solids take part as filled support at rest.  In the pair with liquid particle a, a wall
+particle b carries P_a + rho0 g . (x_b - x_a) (:func:`wall_pressure`: the liquid's pressure
+continued hydrostatically, Adami, Hu & Adams 2012, eq. 27, per pair), in both the Laplacian (so
+its pairs are terms of the right side, the Neumann condition dP/dn = rho0 g . n, and the matrix
+stays symmetric) and the gradient; in the divergence it moves at dt g, so that the normal flux a
+wall stops is counted once: gravity's part by the Neumann condition, the rest (v - dt g) by the
+divergence.  In the summation density wall particles count as liquid ones.
 
 The divergence is the renormalised difference form (:func:`consistent_divergence`), exact for a
 linear velocity field, truncated support included.  V times the Laplacian is a symmetric negative
@@ -40,8 +56,8 @@ definite matrix; conjugate gradients (scipy.sparse.linalg.cg, Jacobi-preconditio
 previous step's P) solve (1): scipy is the well-kept sparse solver of the Python stack, and the
 matrix is assembled in compiled code from the neighbour pairs.  Each free liquid body (no wall or
 solid in its lists) loses the mass-weighted mean of the pressure acceleration: the pressure force
-on a closed free surface, oint P n dA with P = gamma kappa, is zero.  Walls and solids have no
-pressure condition here yet: the scheme runs free liquid only (config.py says so).
+on a closed free surface, oint P n dA with P = gamma kappa, is zero.  Phase change (liquid that
+freezes into a wall during the run) is not supported by this scheme yet (config.py says so).
 """
 
 from __future__ import annotations
@@ -71,7 +87,9 @@ class ProjectionSettings(NamedTuple):
     tol: float        # relative residual of the conjugate gradients [-]
     max_iter: int     # iteration cap of the conjugate gradients
     d_full: float     # diagonal of a full support per unit volume squared (:func:`full_row_sum`)
-    beta: tuple       # the void's weight on band 0 and band 1 (:func:`void_weights`)
+    beta: tuple       # the void's weight in the Laplacian on band 0 and band 1 (:func:`void_weights`)
+    beta_grad: tuple  # the same in the gradient (:func:`gradient_void_weights`)
+    g: np.ndarray     # (3,) gravity [m/s^2]: the walls' hydrostatic pressure condition (:func:`wall_pressure`)
 
 
 @njit(inline="always", fastmath=True, cache=True)
@@ -92,15 +110,17 @@ def consistent_divergence(B, L):
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def sources(F, P, K, band, rho0, dt, alpha, src, rho_out):
+def sources(F, P, K, band, rho0, dt, alpha, src, rho_out, wall_v):
     """For each liquid particle: the summation density rho_a = sum_b m_b W_ab (itself included)
     and the source of (1), (1 - alpha) div v_a / dt + e_a / (rho0 dt^2): e_a = alpha (rho0 - rho_a)
     below the surface layer (band >= 1, where the support is full or nearly so), min(rho0 - rho_a,
     0) on the surface particles (their truncated support reads low, so only a compression is
     real, and it is corrected whole: the void coupling holds their rows near the void's
     pressure, so a smaller weight would let them crowd); the divergence
-    :func:`consistent_divergence`; 0 for walls and solids.  Every neighbour is liquid: the scheme
-    runs free liquid only (config.py), so the pair loops test no phase."""
+    :func:`consistent_divergence`; 0 for walls and solids.  In the divergence a wall or solid
+    neighbour moves at ``wall_v`` = dt g: the part of the liquid's normal velocity that gravity
+    gave it this step is the Neumann condition's (:func:`wall_pressure`), and the divergence
+    takes the rest, so that the wall's normal flux is counted once."""
     x, v, m, _, _, _, phase = F   # (read only: records.py)
     start, nbr = P
     h, sigma, sigma_g, _, box = K
@@ -118,9 +138,14 @@ def sources(F, P, K, band, rho0, dt, alpha, src, rho_out):
             r = np.sqrt(r2)
             rho += m[b] * w(r, h, sigma)
             g = m[b] / rho0 * dw_over_r(r, h, sigma_g)   # V_b grad_a W_ab = g (x_a - x_b)
-            du = v[b, 0] - v[a, 0]
-            dv = v[b, 1] - v[a, 1]
-            dw = v[b, 2] - v[a, 2]
+            if phase[b] == LIQUID:
+                du = v[b, 0] - v[a, 0]
+                dv = v[b, 1] - v[a, 1]
+                dw = v[b, 2] - v[a, 2]
+            else:
+                du = wall_v[0] - v[a, 0]
+                dv = wall_v[1] - v[a, 1]
+                dw = wall_v[2] - v[a, 2]
             l00 += du * g * ex
             l01 += du * g * ey
             l02 += du * g * ez
@@ -137,6 +162,15 @@ def sources(F, P, K, band, rho0, dt, alpha, src, rho_out):
         if band[a] == 0:      # truncated support: only a compression is real, and it is taken whole
             err = min(rho0 - rho, 0.0)
         src[a] = (1.0 - alpha) * div / dt + err / (rho0 * dt * dt)
+
+
+@njit(inline="always", fastmath=True, cache=True)
+def wall_pressure(pa, rho0, g, ex, ey, ez):
+    """The pressure a wall (or solid) particle b carries in the pair with liquid particle a, for
+    (ex, ey, ez) = x_a - x_b: P_b = P_a + rho0 g . (x_b - x_a), the liquid's pressure continued
+    hydrostatically into the wall (Adami, Hu & Adams 2012, eq. 27, taken per pair), so that the
+    pair's share of both operators is the Neumann condition dP/dn = rho0 g . n of a wall at rest."""
+    return pa - rho0 * (g[0] * ex + g[1] * ey + g[2] * ez)
 
 
 @njit(cache=True)
@@ -165,11 +199,17 @@ def _row_counts(x, P, K, unknown, counts):
 
 
 @njit(parallel=True, cache=True)
-def _fill(x, m, phase, P, K, rho0, d_full, beta, band, unknown, rows, offset, p_void, src, indices, data, rhs):
+def _fill(x, m, phase, P, K, sv, band, unknown, rows, offset, p_void, src, indices, data, rhs):
     """The CSR rows of M = -(V times the Laplacian) over the liquid, and the right side -V_a src_a.
-    The part of a row's support that the liquid does not fill (the void beyond the free surface),
-    d_full V_a^2 - sum_b c_ab (:func:`full_row_sum`) times :func:`void_weight`, couples the row to
-    the void's pressure ``p_void``."""
+    The part of a row's support that neither liquid nor wall fills (the void beyond the free
+    surface), d_full V_a^2 - sum_b c_ab (:func:`full_row_sum`) times :func:`void_weight`, couples
+    the row to the void's pressure ``p_void``.  A wall or solid neighbour b carries
+    :func:`wall_pressure`, so its pair c_ab (P_a - P_b) = -c_ab rho0 g . (x_b - x_a) is no entry of
+    the matrix but a term of the right side (the Neumann condition)."""
+    rho0 = sv.rho0
+    d_full = sv.d_full
+    beta = sv.beta
+    g = sv.g
     start, nbr = P
     h, _, _, sigma_v, box = K
     for i in prange(rows.shape[0]):
@@ -178,20 +218,26 @@ def _fill(x, m, phase, P, K, rho0, d_full, beta, band, unknown, rows, offset, p_
         o = offset[i]
         indices[o] = i
         k_out = o + 1
-        d = 0.0
+        d = 0.0       # the diagonal's share of the liquid pairs
+        filled = 0.0  # and of the wall pairs (filled support, no entry)
+        neumann = 0.0
         for k in range(start[a], start[a + 1]):
             b = nbr[k]
-            _, _, _, r2 = separation(x, x, a, b, box)
+            ex, ey, ez, r2 = separation(x, x, a, b, box)
             if r2 >= 4.0 * h * h:   # (the matrix's structure: a pair beyond the support is no entry)
                 continue
             c = _pair_coefficient(r2, h, sigma_v, vol_a, m[b] / rho0, rho0)
+            if phase[b] != LIQUID:
+                filled += c
+                neumann += c * wall_pressure(0.0, rho0, g, ex, ey, ez)
+                continue
             d += c
             indices[k_out] = unknown[b]
             data[k_out] = -c
             k_out += 1
-        void = max(d_full * vol_a * vol_a - d, 0.0) * void_weight(beta, band[a])
+        void = max(d_full * vol_a * vol_a - d - filled, 0.0) * void_weight(beta, band[a])
         data[o] = d + void      # (the diagonal leads its row: data[offset[:-1]])
-        rhs[i] = -vol_a * src[a] + void * p_void[a]
+        rhs[i] = -vol_a * src[a] + void * p_void[a] + neumann
 
 
 @njit(inline="always", cache=True)
@@ -221,6 +267,24 @@ def void_weights(h_over_dx: float) -> tuple[float, float]:
     return out[0], out[1]
 
 
+def gradient_void_weights(h_over_dx: float) -> tuple[float, float]:
+    """(beta_0, beta_1) of the gradient (:func:`pressure_acceleration`): the factor on the void's
+    share that makes the gradient exact for a pressure that falls linearly to P_void on a flat
+    surface dx/2 beyond the outer particles' centres, for a particle of the k-th layer below it
+    (depth (k + 1/2) dx, the neighbours at heights Z >= k + 1 above it void).  With the gradient's
+    weights Z f (f = dW/dr / r) the condition is
+    beta_k = sum_void Z^2 f / ((k + 1/2) sum_void Z f), the void's mean height in those weights
+    over the depth, as :func:`void_weights` is for the Laplacian's.  At h = 1.2 dx: 1.92 and 1.27."""
+    _, _, Z, r, f = lattice_neighbourhood(float(h_over_dx))
+    f = np.where(r < 2 * float(h_over_dx), f, 0.0)
+    out = []
+    for k in (0, 1):
+        void = Z >= k + 1
+        s1 = float((Z[void] * f[void]).sum())
+        out.append(float((Z[void] ** 2 * f[void]).sum()) / s1 / (k + 0.5) if s1 != 0 else 1.0)
+    return out[0], out[1]
+
+
 def full_row_sum(h: float, dx: float, sigma_v: float, rho0: float) -> float:
     """sum_b c_ab / (V_a V_b) over the full cubic lattice around a particle [m^3 / kg / m^5]: the
     diagonal of a row whose support the liquid fills, per unit volume squared."""
@@ -236,18 +300,24 @@ def full_row_sum(h: float, dx: float, sigma_v: float, rho0: float) -> float:
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def pressure_acceleration(F, P, idx, K, vol, p_void, beta, band, acc):
-    """acc_a = -grad P_a / rho_a for the liquid particles ``idx``, 0 elsewhere, with the void
+def pressure_acceleration(F, P, idx, K, vol, p_void, sv, band, acc):
+    """acc_a = -grad P_a / rho0 for the liquid particles ``idx``, 0 elsewhere, with the void
     beyond the free surface at ``p_void``:
 
         grad P_a = sum_b V_b (P_b - P_a) grad_a W_ab + beta_a (P_void,a - P_a) sum_void V grad_a W ,
 
     the void's share of the support being what the liquid leaves of a full one,
     sum_void V grad_a W = -sum_b V_b grad_a W_ab (zero over a full lattice), beta_a its weight
-    (:func:`void_weight`).  A uniform pressure
-    equal to the void's exerts no force at all, truncated support included.  ``vol``: V_b of the
-    liquid, 0 for the rest."""
-    x, _, _, rho, p, _, _ = F   # (read only: records.py)
+    (:func:`void_weight` of ``sv.beta_grad``), for a particle whose support reaches the void
+    (band 0, 1): a uniform pressure equal to the void's exerts no force at all, truncated support
+    included.  Deeper (band >= 2) the renormalised B_a^-1 sum_b V_b (P_b - P_a) grad_a W_ab (module
+    docstring; the plain sum where B_a is near singular).  A wall or solid neighbour carries
+    :func:`wall_pressure` (filled support, not void).  ``vol``: V_b of every particle (walls and
+    solids included); ``sv``: :class:`ProjectionSettings`."""
+    x, _, _, _, p, _, phase = F   # (read only: records.py)
+    beta = sv.beta_grad
+    rho0 = sv.rho0
+    gv = sv.g
     h, _, sigma_g, _, box = K
     start, nbr = P
     for a in prange(x.shape[0]):
@@ -259,19 +329,30 @@ def pressure_acceleration(F, P, idx, K, vol, p_void, beta, band, acc):
         pa = p[a]
         sx = sy = sz = 0.0
         cx = cy = cz = 0.0
+        B = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         for k in range(start[a], start[a + 1]):
             b = nbr[k]
             ex, ey, ez, r2 = separation(x, x, a, b, box)
             g = vol[b] * dw_over_r(np.sqrt(r2), h, sigma_g)   # V_b grad_a W_ab = g (x_a - x_b)
-            d = (p[b] - pa) * g
+            pb = p[b] if phase[b] == LIQUID else wall_pressure(pa, rho0, gv, ex, ey, ez)
+            d = (pb - pa) * g
             sx += d * ex
             sy += d * ey
             sz += d * ez
             cx += g * ex
             cy += g * ey
             cz += g * ez
+            B = less_outer(B, g, ex, ey, ez)
+        c = -1.0 / rho0   # (the Poisson equation's density: rho0, not the truncated sum of a surface particle)
+        if band[a] >= 2:   # no void in the support: the renormalised gradient (exact for linear P)
+            b00, b01, b02, b11, b12, b22 = B
+            if sym3_min_eigenvalue(b00, b01, b02, b11, b12, b22) > MIN_CONDITION * (b00 + b11 + b22) / 3.0:
+                gx, gy, gz = solve_sym3(b00, b01, b02, b11, b12, b22, sx, sy, sz)
+                acc[a, 0] = c * gx
+                acc[a, 1] = c * gy
+                acc[a, 2] = c * gz
+                continue
         dv = (p_void[a] - pa) * void_weight(beta, band[a])
-        c = -1.0 / rho[a]
         acc[a, 0] = c * (sx - dv * cx)
         acc[a, 1] = c * (sy - dv * cy)
         acc[a, 2] = c * (sz - dv * cz)
@@ -284,7 +365,7 @@ def solve_pressure(F, P, K, sv: ProjectionSettings, dt, band, p_void, rho_out, s
     from scipy.sparse.linalg import LinearOperator, cg
 
     x, v, m, rho, p, _, phase = F
-    sources(F, P, K, band, sv.rho0, dt, sv.alpha, src, rho_out)
+    sources(F, P, K, band, sv.rho0, dt, sv.alpha, src, rho_out, dt * sv.g)
     rows = np.flatnonzero(phase == LIQUID)
     unknown = np.full(x.shape[0], -1, np.int64)
     unknown[rows] = np.arange(rows.size)
@@ -297,7 +378,7 @@ def solve_pressure(F, P, K, sv: ProjectionSettings, dt, band, p_void, rho_out, s
     indices = np.zeros(offset[-1], np.int64)
     data = np.zeros(offset[-1])
     rhs = np.zeros(rows.size)
-    _fill(x, m, phase, P, K, sv.rho0, sv.d_full, sv.beta, band, unknown, rows, offset, p_void, src, indices, data, rhs)
+    _fill(x, m, phase, P, K, sv, band, unknown, rows, offset, p_void, src, indices, data, rhs)
     A = csr_matrix((data, indices, offset), shape=(rows.size, rows.size))
     diag = data[offset[:-1]]
     inv_d = np.where(diag > 0.0, 1.0 / np.where(diag > 0.0, diag, 1.0), 0.0)
@@ -361,14 +442,13 @@ class Projection:
         rho_new = np.zeros(n)
         iters, _, ok = solve_pressure(F, P, K, sv, dt, band, p_void, rho_new, src)
         s.rho[liquid] = rho_new[liquid]
-        vol = np.zeros(n)
-        vol[liquid] = s.m[liquid] / sv.rho0
-        pressure_acceleration(F, P, liquid, K, vol, p_void, sv.beta, band, acc)
+        vol = s.m / sv.rho0
+        pressure_acceleration(F, P, liquid, K, vol, p_void, sv, band, acc)
         if free_bodies:
             if self.clusters is None:
                 self.clusters = ClusterRoots()
             root = self.clusters.roots(s.x, P.start, P.nbr, s.phase == LIQUID, 2.0 * K.h, K.box, s.id)
-            remove_net_force(acc, s.m, s.phase, P.start, P.nbr, root, liquid, False)
+            remove_net_force(acc, s.m, s.phase, P.start, P.nbr, root, liquid, bool((s.phase != LIQUID).any()))
         move = apply_move(s.x, liquid, acc, dt * dt)
         summation_density(F, P, K)   # (the density after the move, for the error reported)
         return iters, float(interior_density_error(s.rho, liquid, band, sv.rho0)), ok, float(move)

@@ -1,0 +1,121 @@
+"""The pressure projection (physics/projection.py) with walls: water in a closed tank, open at the
+top, on the lattice and with its liquid particles jittered by 10 % of dx.
+
+* the hydrostatic pressure rho0 g (H - z) balances gravity exactly wherever the support holds no
+  void (the renormalised gradient, walls continued hydrostatically), at any arrangement of the
+  particles, next to the walls included; on the lattice in the surface layers too;
+* V times the Laplacian stays symmetric with walls (their pairs are Neumann terms of the right
+  side);
+* the Poisson solve of the tank at rest, v = dt g after the inertial move, returns the
+  hydrostatic pressure.
+"""
+
+import numpy as np
+import pytest
+
+from shizuku.config import config_from_tree
+from shizuku.physics import projection as pj
+from shizuku.physics.density import summation_density
+from shizuku.records import fields, pairs
+from shizuku.run import Simulation
+from shizuku.state import LIQUID
+
+DX = 1e-3
+H = 8 * DX          # water depth [m]
+G = 9.81
+
+
+def _tank(jitter: float, seed: int = 3):
+    tree = {
+        "case": {"name": "tank", "end_time": 0.01, "output_interval": 0.01},
+        "numerics": {"dx": DX}, "physics": {"gravity": [0.0, 0.0, -G]},
+        "solver": {"scheme": "projection"},
+        "domain": {"lo": [-0.004, -0.004, -0.004], "hi": [0.010, 0.010, 0.016]},
+        "body": [{"shape": "box", "lo": [0.0, 0.0, 0.0], "hi": [0.006, 0.006, H]}],
+        "wall": [{"shape": "box", "lo": [0.0, 0.0, 0.0], "hi": [0.006, 0.006, 0.012], "open": ["+z"]}],
+    }
+    sim = Simulation(config_from_tree(tree, "test"), None)
+    sim.initialise()
+    s = sim.state
+    liq = s.phase == LIQUID
+    rng = np.random.default_rng(seed)
+    s.x[liq] += rng.normal(0.0, jitter * DX, (int(liq.sum()), 3))
+    sim.rebuild()
+    summation_density(fields(sim.state), pairs(sim.nl), sim.par.kernel)
+    return sim
+
+
+def _band(sim):
+    """Layers below the flat free surface at z = H (0: the surface layer), 5 deeper than two."""
+    z = sim.state.x[:, 2]
+    depth = (H - z) / DX
+    return np.where(depth < 1.0, 0, np.where(depth < 2.0, 1, 5)).astype(np.int8)
+
+
+@pytest.mark.parametrize("jitter", [0.0, 0.10])
+def test_hydrostatic_pressure_balances_gravity(jitter):
+    sim = _tank(jitter)
+    s, par = sim.state, sim.par
+    liq = np.flatnonzero(s.phase == LIQUID)
+    s.p[:] = 0.0
+    s.p[liq] = 1000.0 * G * (H - s.x[liq, 2])
+    band = _band(sim)
+    acc = np.zeros((s.n, 3))
+    pj.pressure_acceleration(fields(s), pairs(sim.nl), liq, par.kernel, s.m / 1000.0, np.zeros(s.n),
+                             par.projection, band, acc)
+    res = np.linalg.norm(acc[liq] + par.gravity, axis=1)
+    deep = band[liq] >= 2
+    assert res[deep].max() < 1e-9 * G
+    if jitter == 0.0:
+        # the surface layers too, away from the contact line (the walls' continued pressure
+        # above the surface is not the void's)
+        x = s.x[liq]
+        inner = (np.minimum(x[:, 0], 0.006 - x[:, 0]) > 2.4 * DX) & (np.minimum(x[:, 1], 0.006 - x[:, 1]) > 2.4 * DX)
+        assert res[inner].max() < 1e-9 * G
+    # the same sums without the walls' hydrostatic continuation do not balance (the check can fail)
+    flat = par.projection._replace(g=np.zeros(3))
+    pj.pressure_acceleration(fields(s), pairs(sim.nl), liq, par.kernel, s.m / 1000.0, np.zeros(s.n), flat, band, acc)
+    assert np.linalg.norm(acc[liq] + par.gravity, axis=1).max() > 0.1 * G
+
+
+def _matrix(sim, band, dt):
+    from scipy.sparse import csr_matrix
+    s, par = sim.state, sim.par
+    n = s.n
+    rows = np.flatnonzero(s.phase == LIQUID)
+    unknown = np.full(n, -1, np.int64)
+    unknown[rows] = np.arange(rows.size)
+    counts = np.zeros(n, np.int64)
+    pj._row_counts(s.x, pairs(sim.nl), par.kernel, unknown, counts)
+    offset = np.zeros(rows.size + 1, np.int64)
+    np.cumsum(counts[rows], out=offset[1:])
+    indices = np.zeros(offset[-1], np.int64)
+    data = np.zeros(offset[-1])
+    rhs = np.zeros(rows.size)
+    src, rho = np.zeros(n), np.zeros(n)
+    pj.sources(fields(s), pairs(sim.nl), par.kernel, band, 1000.0, dt, par.projection.alpha, src, rho,
+               dt * par.projection.g)
+    pj._fill(s.x, s.m, s.phase, pairs(sim.nl), par.kernel, par.projection, band, unknown, rows, offset,
+             np.zeros(n), src, indices, data, rhs)
+    return csr_matrix((data, indices, offset), shape=(rows.size, rows.size)), rhs, rows
+
+
+def test_laplacian_with_walls_is_symmetric():
+    sim = _tank(0.10)
+    A, _, _ = _matrix(sim, _band(sim), 1e-3)
+    assert abs(A - A.T).max() < 1e-12 * abs(A).max()
+
+
+def test_tank_at_rest_solves_to_the_hydrostatic_pressure():
+    sim = _tank(0.0)
+    s, par = sim.state, sim.par
+    dt = 1e-3
+    liq = s.phase == LIQUID
+    s.v[liq] = dt * par.gravity          # after the inertial move from rest
+    s.p[:] = 0.0
+    n = s.n
+    iters, res, ok = pj.solve_pressure(fields(s), pairs(sim.nl), par.kernel, par.projection, dt, _band(sim),
+                                       np.zeros(n), np.zeros(n), np.zeros(n))
+    assert ok and iters > 0
+    err = s.p[liq] - 1000.0 * G * (H - s.x[liq, 2])
+    assert np.abs(err).max() < 0.005 * 1000.0 * G * H
