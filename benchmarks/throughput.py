@@ -1,6 +1,6 @@
 """Throughput of a built-in case (the dam break by default) at a requested particle count.
 
-    python benchmarks/throughput.py --particles 50000 [--case hydrostatic] [--steps 20] [--warmup 2]
+    python benchmarks/throughput.py --particles 50000 [--case hydrostatic] [--steps 20] [--warmup 2] [--set KEY=VALUE]
     NUMBA_NUM_THREADS=1 python benchmarks/throughput.py ...   (thread scaling: run with 1 and 2)
 
 Prints JSON: particles, steps, particle-steps/s, mean correction sweeps per step,
@@ -68,10 +68,12 @@ def main() -> None:
     ap.add_argument("--case", default="dam-break", help="a built-in case whose body[0] is a box (dam-break, hydrostatic)")
     ap.add_argument("--steps", type=int, default=20, help="timed steps")
     ap.add_argument("--warmup", type=int, default=2, help="untimed steps before them")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="override a case key, as shizuku run --set (repeatable)")
     args = ap.parse_args()
-    base = shizuku.load_case(args.case)
+    base = shizuku.load_case(args.case, list(args.overrides))
     dx = spacing(base, args.particles)
-    cfg = shizuku.load_case(args.case, overrides={"numerics.dx": dx})
+    cfg = shizuku.load_case(args.case, list(args.overrides) + [f"numerics.dx={dx!r}"])
     sim = Simulation(cfg, None)
     sim.initialise()
     sim.next_output = 1e9
@@ -86,7 +88,7 @@ def main() -> None:
     sweeps = (sim.stats.sweeps_total - sweeps0) / args.steps
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024   # ru_maxrss is in KiB on Linux
     print(json.dumps({
-        "case": args.case, "dx": dx, "particles": n, "wall_particles": int(sim.state.n - n), "steps": args.steps,
+        "case": args.case, "overrides": list(args.overrides), "dx": dx, "particles": n, "wall_particles": int(sim.state.n - n), "steps": args.steps,
         "particle_steps_per_s": n * args.steps / wall,
         "iterations_mean": sweeps, "particle_sweeps_per_s": n * sweeps * args.steps / wall,
         "threads": numba.get_num_threads(),

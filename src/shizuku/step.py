@@ -301,7 +301,8 @@ def viscous_term(st: Step) -> None:
     (and the kinetic energy it took, st.viscous_work)."""
     ws, par = st.ws, st.par
     st.moved = st.lists.moved(st.s.x)
-    viscosity.wall_ghost_velocity(st.F, st.moved, ws.sets(), par.kernel, ws.vg)
+    wall_v = st.dt * par.gravity if par.projection is not None else np.zeros(3)   # (viscosity.wall_ghost_velocity)
+    viscosity.wall_ghost_velocity(st.F, st.moved, ws.sets(), par.kernel, ws.vg, wall_v)
     viscosity.apply_viscosity(st.F, st.moved, ws.liquid, par.kernel, par.viscous, st.dt, ws.a_visc, ws.vg, ws.q)
     st.drift = st.dt * st.dt * pressure_correction.max_norm(ws.a_visc, ws.liquid)   # the viscous move
     st.viscous_work = viscosity.kinetic_energy_change(st.s.v, st.s.m, ws.a_visc, ws.liquid, st.dt)

@@ -102,7 +102,7 @@ def test_laplacian_exact_for_a_quadratic_on_the_lattice():
     data = np.zeros(offset[-1])
     rhs = np.zeros(rows.size)
     pj._fill(s.x, s.m, s.phase, P, par.kernel, par.projection._replace(beta=(1.0, 1.0)), _band(sim), unknown, rows,
-             offset, np.zeros(n), np.zeros(n), indices, data, rhs)
+             offset, np.zeros(n), np.zeros(n), indices, data, rhs, np.zeros(3))
     diag = data[offset[:-1]]
     A = csr_matrix((data, indices, offset), shape=(rows.size, rows.size))
     assert abs(A - A.T).max() < 1e-12 * abs(A).max()

@@ -6,8 +6,8 @@ top, on the lattice and with its liquid particles jittered by 10 % of dx.
   particles, next to the walls included; on the lattice in the surface layers too;
 * V times the Laplacian stays symmetric with walls (their pairs are Neumann terms of the right
   side);
-* the Poisson solve of the tank at rest, v = dt g after the inertial move, returns the
-  hydrostatic pressure.
+* the Poisson solve of the tank at rest, moved by dt^2 g at v = dt g by the inertial move,
+  returns the hydrostatic pressure of the positions before it.
 """
 
 import numpy as np
@@ -96,7 +96,7 @@ def _matrix(sim, band, dt):
     pj.sources(fields(s), pairs(sim.nl), par.kernel, band, 1000.0, dt, par.projection.alpha, src, rho,
                dt * par.projection.g)
     pj._fill(s.x, s.m, s.phase, pairs(sim.nl), par.kernel, par.projection, band, unknown, rows, offset,
-             np.zeros(n), src, indices, data, rhs)
+             np.zeros(n), src, indices, data, rhs, dt * dt * par.projection.g)
     return csr_matrix((data, indices, offset), shape=(rows.size, rows.size)), rhs, rows
 
 
@@ -112,10 +112,12 @@ def test_tank_at_rest_solves_to_the_hydrostatic_pressure():
     dt = 1e-3
     liq = s.phase == LIQUID
     s.v[liq] = dt * par.gravity          # after the inertial move from rest
+    z0 = s.x[liq, 2].copy()
+    s.x[liq] += dt * dt * par.gravity
     s.p[:] = 0.0
     n = s.n
     iters, res, ok = pj.solve_pressure(fields(s), pairs(sim.nl), par.kernel, par.projection, dt, _band(sim),
                                        np.zeros(n), np.zeros(n), np.zeros(n))
     assert ok and iters > 0
-    err = s.p[liq] - 1000.0 * G * (H - s.x[liq, 2])
+    err = s.p[liq] - 1000.0 * G * (H - z0)
     assert np.abs(err).max() < 0.005 * 1000.0 * G * H

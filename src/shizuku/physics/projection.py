@@ -48,7 +48,10 @@ continued hydrostatically, Adami, Hu & Adams 2012, eq. 27, per pair), in both th
 its pairs are terms of the right side, the Neumann condition dP/dn = rho0 g . n, and the matrix
 stays symmetric) and the gradient; in the divergence it moves at dt g, so that the normal flux a
 wall stops is counted once: gravity's part by the Neumann condition, the rest (v - dt g) by the
-divergence.  In the summation density wall particles count as liquid ones.
+divergence.  For the same reason the density, the divergence and the Laplacian's wall pairs take
+the wall dt^2 g from where it is, where the inertial move would have carried it: the liquid that
+gravity has moved towards a floor is not compressed against it a second time.  In the summation
+density wall particles count as liquid ones.
 
 The divergence is the renormalised difference form (:func:`consistent_divergence`), exact for a
 linear velocity field, truncated support included.  V times the Laplacian is a symmetric negative
@@ -117,10 +120,12 @@ def sources(F, P, K, band, rho0, dt, alpha, src, rho_out, wall_v):
     0) on the surface particles (their truncated support reads low, so only a compression is
     real, and it is corrected whole: the void coupling holds their rows near the void's
     pressure, so a smaller weight would let them crowd); the divergence
-    :func:`consistent_divergence`; 0 for walls and solids.  In the divergence a wall or solid
-    neighbour moves at ``wall_v`` = dt g: the part of the liquid's normal velocity that gravity
-    gave it this step is the Neumann condition's (:func:`wall_pressure`), and the divergence
-    takes the rest, so that the wall's normal flux is counted once."""
+    :func:`consistent_divergence`; 0 for walls and solids.  A wall or solid neighbour moves at
+    ``wall_v`` = dt g: the part of the liquid's normal velocity that gravity gave it this step is
+    the Neumann condition's (:func:`wall_pressure`), and the divergence takes the rest, so that
+    the wall's normal flux is counted once; in the density and the divergence it sits where that
+    velocity would have taken it since the step's start (dt wall_v away), so the compression of
+    the inertial move against it (dt^2 g) is not counted again."""
     x, v, m, _, _, _, phase = F   # (read only: records.py)
     start, nbr = P
     h, sigma, sigma_g, _, box = K
@@ -135,6 +140,11 @@ def sources(F, P, K, band, rho0, dt, alpha, src, rho_out, wall_v):
         for k in range(start[a], start[a + 1]):
             b = nbr[k]
             ex, ey, ez, r2 = separation(x, x, a, b, box)
+            if phase[b] != LIQUID:   # the wall where it would be had it moved at wall_v this step
+                ex -= dt * wall_v[0]
+                ey -= dt * wall_v[1]
+                ez -= dt * wall_v[2]
+                r2 = ex * ex + ey * ey + ez * ez
             r = np.sqrt(r2)
             rho += m[b] * w(r, h, sigma)
             g = m[b] / rho0 * dw_over_r(r, h, sigma_g)   # V_b grad_a W_ab = g (x_a - x_b)
@@ -199,13 +209,16 @@ def _row_counts(x, P, K, unknown, counts):
 
 
 @njit(parallel=True, cache=True)
-def _fill(x, m, phase, P, K, sv, band, unknown, rows, offset, p_void, src, indices, data, rhs):
+def _fill(x, m, phase, P, K, sv, band, unknown, rows, offset, p_void, src, indices, data, rhs, wall_dx):
     """The CSR rows of M = -(V times the Laplacian) over the liquid, and the right side -V_a src_a.
     The part of a row's support that neither liquid nor wall fills (the void beyond the free
     surface), d_full V_a^2 - sum_b c_ab (:func:`full_row_sum`) times :func:`void_weight`, couples
     the row to the void's pressure ``p_void``.  A wall or solid neighbour b carries
     :func:`wall_pressure`, so its pair c_ab (P_a - P_b) = -c_ab rho0 g . (x_b - x_a) is no entry of
-    the matrix but a term of the right side (the Neumann condition)."""
+    the matrix but a term of the right side (the Neumann condition); its pairs are taken with the
+    wall moved by ``wall_dx`` (dt^2 g: where it would be had it moved with the inertial move, as
+    in :func:`sources`), so that a liquid at rest that the inertial move has brought that much
+    closer meets the same Neumann flux as before it."""
     rho0 = sv.rho0
     d_full = sv.d_full
     beta = sv.beta
@@ -224,13 +237,20 @@ def _fill(x, m, phase, P, K, sv, band, unknown, rows, offset, p_void, src, indic
         for k in range(start[a], start[a + 1]):
             b = nbr[k]
             ex, ey, ez, r2 = separation(x, x, a, b, box)
-            if r2 >= 4.0 * h * h:   # (the matrix's structure: a pair beyond the support is no entry)
-                continue
-            c = _pair_coefficient(r2, h, sigma_v, vol_a, m[b] / rho0, rho0)
             if phase[b] != LIQUID:
+                ex -= wall_dx[0]
+                ey -= wall_dx[1]
+                ez -= wall_dx[2]
+                r2 = ex * ex + ey * ey + ez * ez
+                if r2 >= 4.0 * h * h:
+                    continue
+                c = _pair_coefficient(r2, h, sigma_v, vol_a, m[b] / rho0, rho0)
                 filled += c
                 neumann += c * wall_pressure(0.0, rho0, g, ex, ey, ez)
                 continue
+            if r2 >= 4.0 * h * h:   # (the matrix's structure: a pair beyond the support is no entry)
+                continue
+            c = _pair_coefficient(r2, h, sigma_v, vol_a, m[b] / rho0, rho0)
             d += c
             indices[k_out] = unknown[b]
             data[k_out] = -c
@@ -360,12 +380,15 @@ def pressure_acceleration(F, P, idx, K, vol, p_void, sv, band, acc):
 
 def solve_pressure(F, P, K, sv: ProjectionSettings, dt, band, p_void, rho_out, src):
     """P on the liquid from (1), the void beyond the free surface at ``p_void`` (written into
-    F.p).  Returns (CG iterations, relative residual, converged)."""
+    F.p, the conjugate gradients starting from what it holds).  The walls move at dt g in
+    :func:`sources` and :func:`_fill` (the Neumann condition's share of the flux).
+    Returns (CG iterations, relative residual, converged)."""
     from scipy.sparse import csr_matrix
     from scipy.sparse.linalg import LinearOperator, cg
 
     x, v, m, rho, p, _, phase = F
-    sources(F, P, K, band, sv.rho0, dt, sv.alpha, src, rho_out, dt * sv.g)
+    wall_v = dt * sv.g
+    sources(F, P, K, band, sv.rho0, dt, sv.alpha, src, rho_out, wall_v)
     rows = np.flatnonzero(phase == LIQUID)
     unknown = np.full(x.shape[0], -1, np.int64)
     unknown[rows] = np.arange(rows.size)
@@ -378,7 +401,7 @@ def solve_pressure(F, P, K, sv: ProjectionSettings, dt, band, p_void, rho_out, s
     indices = np.zeros(offset[-1], np.int64)
     data = np.zeros(offset[-1])
     rhs = np.zeros(rows.size)
-    _fill(x, m, phase, P, K, sv, band, unknown, rows, offset, p_void, src, indices, data, rhs)
+    _fill(x, m, phase, P, K, sv, band, unknown, rows, offset, p_void, src, indices, data, rhs, dt * wall_v)
     A = csr_matrix((data, indices, offset), shape=(rows.size, rows.size))
     diag = data[offset[:-1]]
     inv_d = np.where(diag > 0.0, 1.0 / np.where(diag > 0.0, diag, 1.0), 0.0)
@@ -428,10 +451,11 @@ class Projection:
         self.clusters = None
 
     def project(self, s, P, liquid, K, sv: ProjectionSettings, dt, band, p_void, acc, free_bodies):
-        """P from (1), then r -= dt^2 grad P / rho on the liquid (module docstring), over the
+        """P from (1), then r -= dt^2 grad P / rho0 on the liquid (module docstring), over the
         lists ``P`` (records.Pairs) at the current positions.  ``p_void``: the pressure beyond the
-        free surface, per particle whose support reaches it [Pa]; ``acc`` (N, 3) receives -grad P / rho; ``free_bodies``:
-        remove each free liquid body's mean pressure acceleration (False in periodic domains).
+        free surface, per particle whose support reaches it [Pa]; ``acc`` (N, 3) receives
+        -grad P / rho0; ``free_bodies``: remove each free liquid body's mean pressure acceleration
+        (False in periodic domains).
         Returns (CG iterations, the density error after the move, converged, the largest move [m])."""
         from ..neighbors import ClusterRoots
         from .surface_tension import remove_net_force
@@ -441,7 +465,6 @@ class Projection:
         src = np.zeros(n)
         rho_new = np.zeros(n)
         iters, _, ok = solve_pressure(F, P, K, sv, dt, band, p_void, rho_new, src)
-        s.rho[liquid] = rho_new[liquid]
         vol = s.m / sv.rho0
         pressure_acceleration(F, P, liquid, K, vol, p_void, sv, band, acc)
         if free_bodies:

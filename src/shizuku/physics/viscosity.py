@@ -72,18 +72,21 @@ def particle_volumes(m, rho, q):
 
 
 @njit(cache=True)
-def wall_ghost_velocity(F, P, S, K, vg):
-    """vg_w = -sum_f v_f W_wf / sum_f W_wf for the wall particles ``S.near_walls`` (those with
-    liquid nearby; Adami et al. 2012, eq. 23), and vg_f = v_f for the liquid particles
-    ``S.liquid``, so that the viscous pair loop reads its neighbour's velocity from ``vg``
-    whatever its phase."""
+def wall_ghost_velocity(F, P, S, K, vg, wall_v):
+    """vg_w = 2 wall_v - sum_f v_f W_wf / sum_f W_wf for the wall particles ``S.near_walls`` (those
+    with liquid nearby; Adami et al. 2012, eq. 23, for a wall moving at ``wall_v``), and vg_f = v_f
+    for the liquid particles ``S.liquid``, so that the viscous pair loop reads its neighbour's
+    velocity from ``vg`` whatever its phase.  ``wall_v`` is 0 (walls at rest), or with the
+    projection dt g: the walls taken to move with the step's gravity increment, as its pressure
+    does (physics/projection.py), so that the no-slip acts on the velocity without it (a liquid at
+    rest, v* = dt g after the inertial move, feels no drag from the floor)."""
     v = F.v
     widx = S.near_walls
     idx = S.liquid
     extrapolate_from_liquid(F.x, P, S, K, v, np.zeros(3), vg)
     for i in range(widx.shape[0]):
         for k in range(3):
-            vg[widx[i], k] = -vg[widx[i], k]
+            vg[widx[i], k] = 2.0 * wall_v[k] - vg[widx[i], k]
     for i in range(idx.shape[0]):
         for k in range(3):
             vg[idx[i], k] = v[idx[i], k]
