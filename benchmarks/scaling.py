@@ -12,9 +12,9 @@ linear in N keeps particle-steps/s flat down a case's rows; sweeps per step grow
 the pressure solve's share of the growth (the hydrostatic problem: these first steps are a
 column at rest).  ``--json`` keeps the rows (at ``benchmarks/results/scaling.json`` they
 also refresh docs/performance.md, benchmarks/report.py), ``--plot`` draws particle-steps/s and
-sweeps per step against N, ``--merge`` measures some rows again into an existing file.  The
-first steps are a low estimate for the tank, whose sweeps a step rise after them (docs/method.md,
-known limitations, gives the 10k tank past its first steps).  Nothing here is a test; timings vary by ~10 % run to run on a shared 2-core machine.
+sweeps per step against N, ``--merge`` measures some rows again into an existing file.  With the
+position correction the first steps are a low estimate for the tank, whose sweeps a step rise
+after them (docs/method.md, known limitations, gives the 10k tank past its first steps).  Nothing here is a test; timings vary by ~10 % run to run on a shared 2-core machine.
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ def measure(case: str, n: int, steps: int) -> dict:
 def rms_error(r: dict) -> str:
     """The row's rms pressure error against rho g (H - z) in % of rho g H (the tank), or '-'."""
     e = r.get("case_figures", {}).get("pressure_rms_error")
-    return "-" if e is None else f"{100 * e:.2f} %"
+    return "-" if e is None else f"{100 * e:.2g} %"
 
 
 def warm_cache(cases: list[str]) -> None:
@@ -135,16 +135,19 @@ def page_table(summary: dict) -> str:
     lines = [f"The first {summary['steps']} timed steps of each case from rest (after two untimed ones), "
              "each row in its own process; peak memory is the process's resident peak (interpreter "
              "and compiled kernels included) over all particles, walls counted; the rms pressure error "
-             "is the tank's, against rho g (H - z), in % of rho g H after those steps.",
+             "is the tank's, against rho g (H - z), in % of rho g H after those steps.  Sweeps per step are "
+             "the position correction's Jacobi sweeps, or with the pressure scheme `projection` the "
+             "conjugate-gradient iterations of its Poisson solve.",
              "",
-             "| case | liquid | walls | sweeps/step | particle-steps/s | particle-sweeps/s | wall s / simulated s "
-             "| peak memory [MB] | bytes/particle | rms pressure error |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| case | scheme | liquid | walls | sweeps/step | particle-steps/s | particle-sweeps/s "
+             "| wall s / simulated s | peak memory [MB] | bytes/particle | rms pressure error |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in summary["rows"]:
         if "error" in r:
-            lines.append(f"| {r['case']} | {r['requested']} | failed: {r['error']} | | | | | | | |")
+            lines.append(f"| {r['case']} | | {r['requested']} | failed: {r['error']} | | | | | | | |")
             continue
-        lines.append(f"| {r['case']} | {r['particles']:,} | {r['wall_particles']:,} | {r['iterations_mean']:.1f} "
+        lines.append(f"| {r['case']} | {r.get('scheme', 'position-correction')} | {r['particles']:,} "
+                     f"| {r['wall_particles']:,} | {r['iterations_mean']:.1f} "
                      f"| {r['particle_steps_per_s']:.3g} | {r['particle_sweeps_per_s']:.3g} "
                      f"| {r['wall_seconds_per_simulated_second']:.4g} | {r['peak_rss_mb']:.0f} "
                      f"| {r['peak_rss_bytes_per_particle']:.0f} | {rms_error(r)} |")

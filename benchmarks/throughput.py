@@ -3,7 +3,8 @@
     python benchmarks/throughput.py --particles 50000 [--case hydrostatic] [--steps 20] [--warmup 2] [--set KEY=VALUE]
     NUMBA_NUM_THREADS=1 python benchmarks/throughput.py ...   (thread scaling: run with 1 and 2)
 
-Prints JSON: particles, steps, particle-steps/s, mean correction sweeps per step,
+Prints JSON: particles, steps, particle-steps/s, mean correction sweeps per step (the conjugate-
+gradient iterations with solver.scheme = "projection"),
 particle-sweeps/s (liquid particles x sweeps per second: the correction's cost per unit of work,
 which is what must stay flat as N grows — these first steps of a column at rest are the
 hydrostatic problem, whose sweeps grow with the column's height in particles, so
@@ -88,7 +89,7 @@ def main() -> None:
     sweeps = (sim.stats.sweeps_total - sweeps0) / args.steps
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024   # ru_maxrss is in KiB on Linux
     print(json.dumps({
-        "case": args.case, "overrides": list(args.overrides), "dx": dx, "particles": n, "wall_particles": int(sim.state.n - n), "steps": args.steps,
+        "case": args.case, "overrides": list(args.overrides), "scheme": cfg.solver.scheme, "dx": dx, "particles": n, "wall_particles": int(sim.state.n - n), "steps": args.steps,
         "particle_steps_per_s": n * args.steps / wall,
         "iterations_mean": sweeps, "particle_sweeps_per_s": n * sweeps * args.steps / wall,
         "threads": numba.get_num_threads(),
