@@ -470,6 +470,9 @@ class Config(_Section):
                 raise ValueError(f"body[{i}]: hi must exceed lo on every axis")
             if size < dx:
                 raise ValueError(f"body[{i}]: numerics.dx = {dx:g} m is larger than the body ({size:g} m); no particle would fit")
+        if self.case.analysis == "hydrostatic" and not any(self.physics.gravity):
+            raise ValueError("case.analysis = 'hydrostatic' compares the pressure with rho g (H - z), which needs "
+                             "gravity: physics.gravity is zero (set it, or case.analysis = 'none')")
         d = self.domain
         for ax, per in enumerate(d.periodic):
             if per and (d.lo is None or d.hi is None):

@@ -35,6 +35,7 @@ hi = [0.004, 0.004, 0.004]
     (BASE.replace("dx = 1e-3", "dx = 0.01"), "larger than the body"),
     ("[case\nname=1", "not valid TOML"),
     (BASE + "\n[case]\nend_time = 0\n", "case.end_time"),
+    (BASE + "\n[case]\nanalysis = \"hydrostatic\"\n[physics]\ngravity = [0, 0, 0]\n", "needs gravity"),
 ])
 def test_bad_case_files(tmp_path, text, needle):
     r = shizuku("check", _case(tmp_path, text))
