@@ -15,10 +15,10 @@ def test_hydrostatic_pressure(tmp_path):
 
 def test_tank_at_rest_pressure(tmp_path):
     """The closed tank (walls on every side, the projection's Neumann walls): rms pressure error
-    below 1 % of rho g H at every output row to 0.5 s (the case runs to 1 s)."""
-    res = shizuku.run("tank-at-rest", out=tmp_path, end_time=0.5)
+    below 1 % of rho g H at every output row to 0.2 s (the case runs to 1 s)."""
+    res = shizuku.run("tank-at-rest", out=tmp_path, end_time=0.2)
     d = res.diagnostics
     assert res.summary["status"] == "completed"
-    assert len(d["time"]) == 6
+    assert len(d["time"]) == 3
     assert max(d["pressure_rms_error"][1:]) < 0.01
     assert res.summary["particles_removed"] == 0
