@@ -2,6 +2,7 @@
 
     python benchmarks/scaling.py [--particles 10000 100000 1000000] [--cases dam-break hydrostatic]
                                  [--steps 10] [--json results/scaling.json] [--plot scaling.png] [--merge]
+                                 [--set KEY=VALUE ...]
 
 Each (case, N) is measured in its own process (``throughput.py``: the first steps of the case
 from rest after two untimed ones, so its peak memory is its own) and printed as one row:
@@ -31,14 +32,27 @@ HERE = Path(__file__).resolve().parent
 RESULT = HERE / "results" / "scaling.json"
 
 
-def measure(case: str, n: int, steps: int) -> dict:
+def measure(case: str, n: int, steps: int, overrides: list[str]) -> dict:
+    sets = [a for o in overrides for a in ("--set", o)]
     out = subprocess.run([sys.executable, str(HERE / "throughput.py"), "--case", case, "--particles", str(n),
-                          "--steps", str(steps)], capture_output=True, text=True)
+                          "--steps", str(steps), *sets], capture_output=True, text=True)
     if out.returncode != 0:
-        return {"case": case, "requested": n, "error": (out.stderr.strip().splitlines() or ["?"])[-1]}
+        return {"case": case, "overrides": list(overrides), "requested": n,
+                "error": (out.stderr.strip().splitlines() or ["?"])[-1]}
     row = json.loads(out.stdout)
     row["requested"] = n
     return row
+
+
+def label(r: dict) -> str:
+    """The row's case and the overrides it ran with (one line of the plot's legend)."""
+    return " ".join([r["case"], *r.get("overrides", [])])
+
+
+def solver(r: dict) -> str:
+    """The row's pressure solve: the scheme, and the projection's preconditioner."""
+    scheme = r.get("scheme", "position-correction")
+    return f"{scheme}, {r['preconditioner']}" if r.get("preconditioner") else scheme
 
 
 def rms_error(r: dict) -> str:
@@ -47,12 +61,13 @@ def rms_error(r: dict) -> str:
     return "-" if e is None else f"{100 * e:.2g} %"
 
 
-def warm_cache(cases: list[str]) -> None:
+def warm_cache(cases: list[str], overrides: list[str]) -> None:
     """One small untimed run of each case first, so that numba's cache holds every kernel and no
     measured process compiles (a compile would count in the first row's peak memory)."""
+    sets = [a for o in overrides for a in ("--set", o)]
     for case in cases:
         subprocess.run([sys.executable, str(HERE / "throughput.py"), "--case", case, "--particles", "2000",
-                        "--steps", "1"], capture_output=True, text=True)
+                        "--steps", "1", *sets], capture_output=True, text=True)
 
 
 def table(rows: list[dict]) -> str:
@@ -77,15 +92,15 @@ def plot(rows: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.5))
-    for case in dict.fromkeys(r["case"] for r in rows):
-        ok = [r for r in rows if r["case"] == case and "error" not in r]
+    for case in dict.fromkeys(label(r) for r in rows):
+        ok = [r for r in rows if label(r) == case and "error" not in r]
         n = [r["particles"] for r in ok]
         a1.loglog(n, [r["particle_steps_per_s"] for r in ok], "o-", label=case)
         a2.semilogx(n, [r["iterations_mean"] for r in ok], "o-", label=case)
     a1.set_xlabel("liquid particles")
     a1.set_ylabel("particle-steps / s")
     a2.set_xlabel("liquid particles")
-    a2.set_ylabel("correction sweeps / step")
+    a2.set_ylabel("sweeps (CG iterations) / step")
     a1.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
@@ -102,22 +117,24 @@ def main() -> None:
     ap.add_argument("--merge", action="store_true",
                     help="keep the rows of the --json file that this run does not measure (same case and "
                          "requested N replaced), so that one row can be measured again")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="override a case key in every row of this run (throughput.py --set; repeatable)")
     args = ap.parse_args()
-    warm_cache(args.cases)
+    warm_cache(args.cases, args.overrides)
     rows = []
     for case in args.cases:
         for n in args.particles:
-            rows.append(measure(case, n, args.steps))
+            rows.append(measure(case, n, args.steps, args.overrides))
             print(table(rows[-1:]).splitlines()[-1], flush=True)
     if args.merge and args.json and args.json.is_file():
         old = json.loads(args.json.read_text())
         if old.get("steps") != args.steps:
             raise SystemExit(f"scaling.py --merge: {args.json} holds rows of {old.get('steps')} timed steps, "
                              f"this run {args.steps}")
-        new = {(r["case"], r["requested"]): r for r in rows}
-        kept = [r for r in old["rows"] if (r["case"], r["requested"]) not in new]
-        order = {c: i for i, c in enumerate(dict.fromkeys([r["case"] for r in old["rows"]] + args.cases))}
-        rows = sorted(kept + rows, key=lambda r: (order[r["case"]], r["requested"]))
+        new = {(label(r), r["requested"]): r for r in rows}
+        kept = [r for r in old["rows"] if (label(r), r["requested"]) not in new]
+        order = {c: i for i, c in enumerate(dict.fromkeys([label(r) for r in old["rows"] + rows]))}
+        rows = sorted(kept + rows, key=lambda r: (order[label(r)], r["requested"]))
     print()
     print(table(rows))
     if args.json:
@@ -137,16 +154,18 @@ def page_table(summary: dict) -> str:
              "and compiled kernels included) over all particles, walls counted; the rms pressure error "
              "is the tank's, against rho g (H - z), in % of rho g H after those steps.  Sweeps per step are "
              "the position correction's Jacobi sweeps, or with the pressure scheme `projection` the "
-             "conjugate-gradient iterations of its Poisson solve.",
+             "conjugate-gradient iterations of its Poisson solve.  A row that ran with an override was "
+             "measured by the same command with `--merge --set KEY=VALUE`: the multigrid rows with "
+             "`--set solver.projection_preconditioner=amg`.",
              "",
-             "| case | scheme | liquid | walls | sweeps/step | particle-steps/s | particle-sweeps/s "
+             "| case | pressure solve | liquid | walls | sweeps/step | particle-steps/s | particle-sweeps/s "
              "| wall s / simulated s | peak memory [MB] | bytes/particle | rms pressure error |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in summary["rows"]:
         if "error" in r:
             lines.append(f"| {r['case']} | | {r['requested']} | failed: {r['error']} | | | | | | | |")
             continue
-        lines.append(f"| {r['case']} | {r.get('scheme', 'position-correction')} | {r['particles']:,} "
+        lines.append(f"| {r['case']} | {solver(r)} | {r['particles']:,} "
                      f"| {r['wall_particles']:,} | {r['iterations_mean']:.1f} "
                      f"| {r['particle_steps_per_s']:.3g} | {r['particle_sweeps_per_s']:.3g} "
                      f"| {r['wall_seconds_per_simulated_second']:.4g} | {r['peak_rss_mb']:.0f} "

@@ -89,7 +89,9 @@ def main() -> None:
     sweeps = (sim.stats.sweeps_total - sweeps0) / args.steps
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024   # ru_maxrss is in KiB on Linux
     print(json.dumps({
-        "case": args.case, "overrides": list(args.overrides), "scheme": cfg.solver.scheme, "dx": dx, "particles": n, "wall_particles": int(sim.state.n - n), "steps": args.steps,
+        "case": args.case, "overrides": list(args.overrides), "scheme": cfg.solver.scheme,
+        "preconditioner": cfg.solver.projection_preconditioner if cfg.solver.scheme in ("projection", "Asai2012") else None,
+        "dx": dx, "particles": n, "wall_particles": int(sim.state.n - n), "steps": args.steps,
         "particle_steps_per_s": n * args.steps / wall,
         "iterations_mean": sweeps, "particle_sweeps_per_s": n * sweeps * args.steps / wall,
         "threads": numba.get_num_threads(),

@@ -26,6 +26,7 @@ from . import inflow as _inflow
 from . import mesh as _mesh
 from .physics import heat as _heat
 from .physics import pressure_correction as _correction
+from .physics import projection as _projection
 from .physics import shifting as _shifting
 from .physics import surface_tension as _tension
 from .physics import viscosity as _viscosity
@@ -39,6 +40,7 @@ CorrectionMethod = _correction.METHODS.literal()
 Acceleration = _correction.ACCELERATIONS.literal()
 WarmStartRegion = _correction.WARM_START_REGIONS.literal()
 PressureScheme = _correction.SCHEMES.literal()
+ProjectionPreconditioner = _projection.PRECONDITIONERS.literal()
 ShiftingMethod = _shifting.METHODS.literal("none")
 WettingMode = _wetting.MODES.literal()
 TensionModel = _tension.MODELS.literal()
@@ -113,6 +115,12 @@ class SolverSection(_Section):
         "compression only, corrected whole); 0 = divergence-free only, 1 = density invariance only", ge=0.0, le=1.0)
     projection_tolerance: float = _f(
         1.0e-8, "-", "with scheme = 'projection': relative residual at which the conjugate gradients stop", gt=0.0, lt=1.0)
+    projection_preconditioner: ProjectionPreconditioner = _f(
+        "Jacobi", "-", "with scheme = 'projection': the conjugate gradients' preconditioner: 'Jacobi' (the matrix's "
+        "diagonal; its iterations grow with the liquid's depth) or 'Vanek1996' or 'amg' (a smoothed-aggregation "
+        "algebraic multigrid V-cycle, pyamg: about 8 iterations at any size; the hierarchy is kept from step to step "
+        "and built again when the unknowns change or the iterations grow, so a resumed run agrees with an "
+        "uninterrupted one to the solver's tolerance, not bit for bit)")
     method: CorrectionMethod = _f(
         "particle-diagonal", "-",
         "position-correction iteration: 'Ihmsen2014' or 'particle-diagonal' (per-particle Jacobi diagonal, as IISPH, "

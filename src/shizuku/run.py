@@ -40,7 +40,7 @@ from .physics import surface, viscosity, walls
 from .physics.density import summation_density
 from .physics.surface_tension import SurfaceTension
 from .physics.pressure_correction import SCHEMES, lattice_diagonal, solver_settings
-from .physics.projection import ProjectionSettings, full_row_sum, gradient_void_weights, void_weights
+from .physics.projection import PRECONDITIONERS, ProjectionSettings, full_row_sum, gradient_void_weights, void_weights
 from .physics.shifting import BAND_HOPS, Shifting
 from .physics.viscosity import Viscous
 from .records import Kernel, fields, pairs
@@ -120,7 +120,8 @@ def make_params(cfg: Config) -> Params:
                                                  tol=float(sv.projection_tolerance), max_iter=int(sv.max_iterations),
                                                  d_full=full_row_sum(h, cfg.numerics.dx, sigma_v, rho0),
                                                  beta=void_weights(cfg.numerics.h_over_dx),
-                                                 beta_grad=gradient_void_weights(cfg.numerics.h_over_dx), g=gravity)
+                                                 beta_grad=gradient_void_weights(cfg.numerics.h_over_dx), g=gravity,
+                                                 preconditioner=PRECONDITIONERS.name(sv.projection_preconditioner))
                               if SCHEMES.name(sv.scheme) == "Asai2012" else None))
 
 

@@ -121,3 +121,34 @@ def test_tank_at_rest_solves_to_the_hydrostatic_pressure():
     assert ok and iters > 0
     err = s.p[liq] - 1000.0 * G * (H - z0)
     assert np.abs(err).max() < 0.005 * 1000.0 * G * H
+
+
+def test_multigrid_preconditioner_same_pressure_fewer_iterations():
+    """The algebraic-multigrid preconditioner (pyamg) gives the Jacobi one's pressure to the
+    solver's tolerance in a fraction of its iterations, keeps its hierarchy for the next solve of
+    the same size and builds a new one when the number of unknowns changes."""
+    out = {}
+    for name in ("Jacobi", "Vanek1996"):
+        sim = _tank(0.10)
+        s, par = sim.state, sim.par
+        dt = 1e-3
+        liq = s.phase == LIQUID
+        s.v[liq] = dt * par.gravity
+        s.x[liq] += dt * dt * par.gravity
+        s.p[:] = 0.0
+        n = s.n
+        pre = pj.Preconditioner(name)
+        sv = par.projection._replace(preconditioner=name)
+        iters, res, ok = pj.solve_pressure(fields(s), pairs(sim.nl), par.kernel, sv, dt, _band(sim), np.zeros(n),
+                                           np.zeros(n), np.zeros(n), pre)
+        assert ok
+        out[name] = (iters, s.p[liq].copy(), pre)
+    (ij, pj_, _), (ia, pa, pre) = out["Jacobi"], out["Vanek1996"]
+    assert np.abs(pa - pj_).max() < 1e-5 * 1000.0 * G * H
+    assert ia < ij / 2
+    A1 = pre.ml
+    from scipy.sparse import identity
+    pre.operator(identity(len(pa), format="csr") * 2.0, None)
+    assert pre.ml is A1 and pre.builds == 1   # same size: kept
+    pre.operator(identity(len(pa) - 1, format="csr") * 2.0, None)
+    assert pre.builds == 2

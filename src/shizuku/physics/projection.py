@@ -55,8 +55,9 @@ density wall particles count as liquid ones.
 
 The divergence is the renormalised difference form (:func:`consistent_divergence`), exact for a
 linear velocity field, truncated support included.  V times the Laplacian is a symmetric negative
-definite matrix; conjugate gradients (scipy.sparse.linalg.cg, Jacobi-preconditioned, from the
-previous step's P) solve (1): scipy is the well-kept sparse solver of the Python stack, and the
+definite matrix; conjugate gradients (scipy.sparse.linalg.cg from the previous step's P,
+preconditioned by its diagonal or by an algebraic multigrid V-cycle, :class:`Preconditioner`)
+solve (1): scipy is the well-kept sparse solver of the Python stack, and the
 matrix is assembled in compiled code from the neighbour pairs.  Each free liquid body (no wall or
 solid in its lists) loses the mass-weighted mean of the pressure acceleration: the pressure force
 on a closed free surface, oint P n dA with P = gamma kappa, is zero.  Phase change (liquid that
@@ -73,10 +74,17 @@ from numba import njit, prange
 
 from ..kernels import dw_dr_shape, dw_over_r, lattice_neighbourhood, separation, w
 from ..records import fields
+from ..registry import Registry
 from ..state import LIQUID
 from .density import summation_density
 from .laplace_pressure import MIN_CONDITION
 from .surface import less_outer, solve_sym3, sym3_min_eigenvalue
+
+# the conjugate gradients' preconditioner: the matrix's diagonal, or a smoothed-aggregation
+# algebraic multigrid V-cycle (Vanek, Mandel & Brezina 1996, Computing 56, 179; pyamg), whose
+# iteration count does not grow with the problem (:class:`Preconditioner`)
+PRECONDITIONERS = Registry("projection preconditioner", {"Jacobi": "jacobi", "Vanek1996": "amg"},
+                           aliases={"jacobi": "Jacobi", "smoothed-aggregation": "Vanek1996", "amg": "Vanek1996"})
 
 # eta^2 / h^2 of the Laplacian's denominator (as the Morris viscous operator, kernels.lattice_moments)
 ETA2 = 0.01
@@ -93,6 +101,7 @@ class ProjectionSettings(NamedTuple):
     beta: tuple       # the void's weight in the Laplacian on band 0 and band 1 (:func:`void_weights`)
     beta_grad: tuple  # the same in the gradient (:func:`gradient_void_weights`)
     g: np.ndarray     # (3,) gravity [m/s^2]: the walls' hydrostatic pressure condition (:func:`wall_pressure`)
+    preconditioner: str = "Jacobi"   # registry name, PRECONDITIONERS
 
 
 @njit(inline="always", fastmath=True, cache=True)
@@ -378,13 +387,14 @@ def pressure_acceleration(F, P, idx, K, vol, p_void, sv, band, acc):
         acc[a, 2] = c * (sz - dv * cz)
 
 
-def solve_pressure(F, P, K, sv: ProjectionSettings, dt, band, p_void, rho_out, src):
+def solve_pressure(F, P, K, sv: ProjectionSettings, dt, band, p_void, rho_out, src, pre=None):
     """P on the liquid from (1), the void beyond the free surface at ``p_void`` (written into
     F.p, the conjugate gradients starting from what it holds).  The walls move at dt g in
-    :func:`sources` and :func:`_fill` (the Neumann condition's share of the flux).
+    :func:`sources` and :func:`_fill` (the Neumann condition's share of the flux).  ``pre``: the
+    run's :class:`Preconditioner` (None: a Jacobi one for this solve).
     Returns (CG iterations, relative residual, converged)."""
     from scipy.sparse import csr_matrix
-    from scipy.sparse.linalg import LinearOperator, cg
+    from scipy.sparse.linalg import cg
 
     x, v, m, rho, p, _, phase = F
     wall_v = dt * sv.g
@@ -403,19 +413,65 @@ def solve_pressure(F, P, K, sv: ProjectionSettings, dt, band, p_void, rho_out, s
     rhs = np.zeros(rows.size)
     _fill(x, m, phase, P, K, sv, band, unknown, rows, offset, p_void, src, indices, data, rhs, dt * wall_v)
     A = csr_matrix((data, indices, offset), shape=(rows.size, rows.size))
-    diag = data[offset[:-1]]
-    inv_d = np.where(diag > 0.0, 1.0 / np.where(diag > 0.0, diag, 1.0), 0.0)
-    M = LinearOperator(A.shape, matvec=lambda y: inv_d * y)
+    if pre is None:
+        pre = Preconditioner("Jacobi")
+    M = pre.operator(A, data[offset[:-1]])
     it = [0]
 
     def count(_):
         it[0] += 1
 
     sol, info = cg(A, rhs, x0=p[rows].copy(), rtol=sv.tol, atol=0.0, maxiter=sv.max_iter, M=M, callback=count)
+    pre.solved(it[0])
     p[rows] = sol
     bnorm = float(np.linalg.norm(rhs))
     res = float(np.linalg.norm(rhs - A @ sol)) / bnorm if bnorm > 0 else 0.0
     return it[0], res, info == 0 and math.isfinite(res)
+
+
+class Preconditioner:
+    """The conjugate gradients' preconditioner over a run (PRECONDITIONERS).
+
+    ``Jacobi``: the matrix's diagonal, formed for every solve.  ``Vanek1996``: a smoothed-
+    aggregation multigrid hierarchy (pyamg.smoothed_aggregation_solver; one V-cycle per
+    application), built for one step's matrix and kept for the steps after it: any fixed
+    symmetric positive definite operator is a valid preconditioner, and the matrix changes
+    slowly as the particles move.  It is built again when the number of unknowns changes or
+    when a solve needs more than REBUILD_GROWTH times the iterations of the first solve with
+    it.  pyamg is the well-kept algebraic multigrid of the Python stack (numpy/scipy only); a
+    hierarchy costs about as much as a few Jacobi solves to build (0.8 s for the 100k tank's
+    5.7 M entries)."""
+
+    REBUILD_GROWTH = 1.5
+
+    def __init__(self, name: str):
+        self.kind = PRECONDITIONERS[name]
+        self.ml = None
+        self.size = -1
+        self.first = None   # iterations of the first solve with the kept hierarchy
+        self.last = None
+        self.builds = 0
+
+    def operator(self, A, diag):
+        from scipy.sparse.linalg import LinearOperator
+
+        if self.kind == "jacobi":
+            inv_d = np.where(diag > 0.0, 1.0 / np.where(diag > 0.0, diag, 1.0), 0.0)
+            return LinearOperator(A.shape, matvec=lambda y: inv_d * y)
+        stale = self.first is not None and self.last is not None and self.last > self.REBUILD_GROWTH * max(self.first, 1)
+        if self.ml is None or A.shape[0] != self.size or stale:
+            import pyamg
+
+            self.ml = pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=500)
+            self.size = A.shape[0]
+            self.first = None
+            self.builds += 1
+        return self.ml.aspreconditioner(cycle="V")
+
+    def solved(self, iterations: int) -> None:
+        self.last = iterations
+        if self.first is None:
+            self.first = iterations
 
 
 @njit(parallel=True, fastmath=True, cache=True)
@@ -449,6 +505,7 @@ class Projection:
 
     def __init__(self):
         self.clusters = None
+        self.pre = None
 
     def project(self, s, P, liquid, K, sv: ProjectionSettings, dt, band, p_void, acc, free_bodies):
         """P from (1), then r -= dt^2 grad P / rho0 on the liquid (module docstring), over the
@@ -464,7 +521,9 @@ class Projection:
         n = s.n
         src = np.zeros(n)
         rho_new = np.zeros(n)
-        iters, _, ok = solve_pressure(F, P, K, sv, dt, band, p_void, rho_new, src)
+        if self.pre is None:
+            self.pre = Preconditioner(sv.preconditioner)
+        iters, _, ok = solve_pressure(F, P, K, sv, dt, band, p_void, rho_new, src, self.pre)
         vol = s.m / sv.rho0
         pressure_acceleration(F, P, liquid, K, vol, p_void, sv, band, acc)
         if free_bodies:
