@@ -6,8 +6,10 @@ top, on the lattice and with its liquid particles jittered by 10 % of dx.
   particles, next to the walls included; on the lattice in the surface layers too;
 * V times the Laplacian stays symmetric with walls (their pairs are Neumann terms of the right
   side);
+* with the walls moving at dt g in the viscous ghost velocity a liquid at rest feels no drag;
 * the Poisson solve of the tank at rest, moved by dt^2 g at v = dt g by the inertial move,
-  returns the hydrostatic pressure of the positions before it.
+  returns the hydrostatic pressure of the positions before it, and the multigrid preconditioner
+  the same pressure in fewer iterations.
 """
 
 import numpy as np
@@ -152,3 +154,30 @@ def test_multigrid_preconditioner_same_pressure_fewer_iterations():
     assert pre.ml is A1 and pre.builds == 1   # same size: kept
     pre.operator(identity(len(pa) - 1, format="csr") * 2.0, None)
     assert pre.builds == 2
+
+
+def test_viscous_walls_move_with_the_gravity_increment():
+    """With the walls' ghost velocity taken to move at dt g (viscosity.wall_ghost_velocity, the
+    projection's choice), a liquid at rest after the inertial move, v = dt g, feels no viscous
+    drag from the floor; with walls at rest its bottom layer does (the check can fail)."""
+    from shizuku.physics import viscosity
+    from shizuku.step import form_sets
+
+    sim = _tank(0.0)
+    s, par = sim.state, sim.par
+    dt = 1e-3
+    liq = np.flatnonzero(s.phase == LIQUID)
+    S = form_sets(s, sim.nl, sim.ws)
+    drag = {}
+    for name, wall_v in (("moving", dt * par.gravity), ("at rest", np.zeros(3))):
+        s.v[:] = 0.0
+        s.v[liq] = dt * par.gravity
+        x0 = s.x.copy()
+        vg = np.zeros((s.n, 3))
+        acc = np.zeros((s.n, 3))
+        viscosity.wall_ghost_velocity(fields(s), pairs(sim.nl), S, par.kernel, vg, wall_v)
+        viscosity.apply_viscosity(fields(s), pairs(sim.nl), liq, par.kernel, par.viscous, dt, acc, vg, np.zeros(s.n))
+        drag[name] = np.abs(acc[liq]).max()
+        s.x[:] = x0
+    assert drag["moving"] < 1e-9 * G
+    assert drag["at rest"] > 1e-3 * G
