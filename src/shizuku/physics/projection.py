@@ -121,6 +121,17 @@ def consistent_divergence(B, L):
     return y0 + y1 + y2
 
 
+@njit(inline="always", fastmath=True, cache=True)
+def moved_wall(ex, ey, ez, shift):
+    """(x_a - x_b', |x_a - x_b'|^2) for a wall particle b taken at x_b' = x_b + ``shift`` (dt^2 g:
+    where the step's gravity increment would have carried it, :func:`sources`, :func:`_fill`),
+    from the pair's x_a - x_b."""
+    ex -= shift[0]
+    ey -= shift[1]
+    ez -= shift[2]
+    return ex, ey, ez, ex * ex + ey * ey + ez * ez
+
+
 @njit(parallel=True, fastmath=True, cache=True)
 def sources(F, P, K, band, rho0, dt, alpha, src, rho_out, wall_v):
     """For each liquid particle: the summation density rho_a = sum_b m_b W_ab (itself included)
@@ -138,6 +149,7 @@ def sources(F, P, K, band, rho0, dt, alpha, src, rho_out, wall_v):
     x, v, m, _, _, _, phase = F   # (read only: records.py)
     start, nbr = P
     h, sigma, sigma_g, _, box = K
+    shift = dt * wall_v
     for a in prange(x.shape[0]):
         src[a] = 0.0
         rho_out[a] = 0.0
@@ -150,10 +162,7 @@ def sources(F, P, K, band, rho0, dt, alpha, src, rho_out, wall_v):
             b = nbr[k]
             ex, ey, ez, r2 = separation(x, x, a, b, box)
             if phase[b] != LIQUID:   # the wall where it would be had it moved at wall_v this step
-                ex -= dt * wall_v[0]
-                ey -= dt * wall_v[1]
-                ez -= dt * wall_v[2]
-                r2 = ex * ex + ey * ey + ez * ez
+                ex, ey, ez, r2 = moved_wall(ex, ey, ez, shift)
             r = np.sqrt(r2)
             rho += m[b] * w(r, h, sigma)
             g = m[b] / rho0 * dw_over_r(r, h, sigma_g)   # V_b grad_a W_ab = g (x_a - x_b)
@@ -247,10 +256,7 @@ def _fill(x, m, phase, P, K, sv, band, unknown, rows, offset, p_void, src, indic
             b = nbr[k]
             ex, ey, ez, r2 = separation(x, x, a, b, box)
             if phase[b] != LIQUID:
-                ex -= wall_dx[0]
-                ey -= wall_dx[1]
-                ez -= wall_dx[2]
-                r2 = ex * ex + ey * ey + ez * ez
+                ex, ey, ez, r2 = moved_wall(ex, ey, ez, wall_dx)
                 if r2 >= 4.0 * h * h:
                     continue
                 c = _pair_coefficient(r2, h, sigma_v, vol_a, m[b] / rho0, rho0)
