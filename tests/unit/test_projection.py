@@ -85,26 +85,12 @@ def test_source_free_ball_takes_the_void_pressure():
 def test_laplacian_exact_for_a_quadratic_on_the_lattice():
     """V times the Laplacian: symmetric; its row of a particle with a full support, applied to
     z^2, gives 2 V / rho0 (the void rows are left out: they are not full)."""
-    from scipy.sparse import csr_matrix
     sim = _ball(0.0)
     s = sim.state
     par = sim.par
-    P = pairs(sim.nl)
     n = s.n
-    rows = np.flatnonzero(s.phase == LIQUID)
-    unknown = np.full(n, -1, np.int64)
-    unknown[rows] = np.arange(rows.size)
-    counts = np.zeros(n, np.int64)
-    pj._row_counts(s.x, P, par.kernel, unknown, counts)
-    offset = np.zeros(rows.size + 1, np.int64)
-    np.cumsum(counts[rows], out=offset[1:])
-    indices = np.zeros(offset[-1], np.int64)
-    data = np.zeros(offset[-1])
-    rhs = np.zeros(rows.size)
-    pj._fill(s.x, s.m, s.phase, P, par.kernel, par.projection._replace(beta=(1.0, 1.0)), _band(sim), unknown, rows,
-             offset, np.zeros(n), np.zeros(n), indices, data, rhs, np.zeros(3))
-    diag = data[offset[:-1]]
-    A = csr_matrix((data, indices, offset), shape=(rows.size, rows.size))
+    A, _, rows, diag = pj.assemble(fields(s), pairs(sim.nl), par.kernel, par.projection._replace(beta=(1.0, 1.0)),
+                                   1e-3, _band(sim), np.zeros(n), np.zeros(n), np.zeros(n))
     assert abs(A - A.T).max() < 1e-12 * abs(A).max()
     z = s.x[rows, 2]
     r = np.linalg.norm(s.x[rows], axis=1)

@@ -80,31 +80,11 @@ def test_hydrostatic_pressure_balances_gravity(jitter):
     assert np.linalg.norm(acc[liq] + par.gravity, axis=1).max() > 0.1 * G
 
 
-def _matrix(sim, band, dt):
-    from scipy.sparse import csr_matrix
-    s, par = sim.state, sim.par
-    n = s.n
-    rows = np.flatnonzero(s.phase == LIQUID)
-    unknown = np.full(n, -1, np.int64)
-    unknown[rows] = np.arange(rows.size)
-    counts = np.zeros(n, np.int64)
-    pj._row_counts(s.x, pairs(sim.nl), par.kernel, unknown, counts)
-    offset = np.zeros(rows.size + 1, np.int64)
-    np.cumsum(counts[rows], out=offset[1:])
-    indices = np.zeros(offset[-1], np.int64)
-    data = np.zeros(offset[-1])
-    rhs = np.zeros(rows.size)
-    src, rho = np.zeros(n), np.zeros(n)
-    pj.sources(fields(s), pairs(sim.nl), par.kernel, band, 1000.0, dt, par.projection.alpha, src, rho,
-               dt * par.projection.g)
-    pj._fill(s.x, s.m, s.phase, pairs(sim.nl), par.kernel, par.projection, band, unknown, rows, offset,
-             np.zeros(n), src, indices, data, rhs, dt * dt * par.projection.g)
-    return csr_matrix((data, indices, offset), shape=(rows.size, rows.size)), rhs, rows
-
-
 def test_laplacian_with_walls_is_symmetric():
     sim = _tank(0.10)
-    A, _, _ = _matrix(sim, _band(sim), 1e-3)
+    n = sim.state.n
+    A, _, _, _ = pj.assemble(fields(sim.state), pairs(sim.nl), sim.par.kernel, sim.par.projection, 1e-3, _band(sim),
+                             np.zeros(n), np.zeros(n), np.zeros(n))
     assert abs(A - A.T).max() < 1e-12 * abs(A).max()
 
 

@@ -393,23 +393,22 @@ def pressure_acceleration(F, P, idx, K, vol, p_void, sv, band, acc):
         acc[a, 2] = c * (sz - dv * cz)
 
 
-def solve_pressure(F, P, K, sv: ProjectionSettings, dt, band, p_void, rho_out, src, pre=None):
-    """P on the liquid from (1), the void beyond the free surface at ``p_void`` (written into
-    F.p, the conjugate gradients starting from what it holds).  The walls move at dt g in
-    :func:`sources` and :func:`_fill` (the Neumann condition's share of the flux).  ``pre``: the
-    run's :class:`Preconditioner` (None: a Jacobi one for this solve).
-    Returns (CG iterations, relative residual, converged)."""
+def assemble(F, P, K, sv: ProjectionSettings, dt, band, p_void, rho_out, src):
+    """The linear system of (1) over the liquid: (A, rhs, rows, diag), A = -(V times the
+    Laplacian) as a scipy CSR matrix whose unknowns are the liquid particles ``rows`` in order,
+    its diagonal ``diag``; :func:`sources` fills ``src`` and ``rho_out`` on the way.  The walls
+    move at dt g in :func:`sources` and :func:`_fill` (the Neumann condition's share of the
+    flux).  None where there is no liquid."""
     from scipy.sparse import csr_matrix
-    from scipy.sparse.linalg import cg
 
-    x, v, m, rho, p, _, phase = F
+    x, _, m, _, _, _, phase = F
     wall_v = dt * sv.g
     sources(F, P, K, band, sv.rho0, dt, sv.alpha, src, rho_out, wall_v)
     rows = np.flatnonzero(phase == LIQUID)
+    if rows.size == 0:
+        return None
     unknown = np.full(x.shape[0], -1, np.int64)
     unknown[rows] = np.arange(rows.size)
-    if rows.size == 0:
-        return 0, 0.0, True
     counts = np.zeros(x.shape[0], np.int64)
     _row_counts(x, P, K, unknown, counts)
     offset = np.zeros(rows.size + 1, np.int64)
@@ -418,10 +417,24 @@ def solve_pressure(F, P, K, sv: ProjectionSettings, dt, band, p_void, rho_out, s
     data = np.zeros(offset[-1])
     rhs = np.zeros(rows.size)
     _fill(x, m, phase, P, K, sv, band, unknown, rows, offset, p_void, src, indices, data, rhs, dt * wall_v)
-    A = csr_matrix((data, indices, offset), shape=(rows.size, rows.size))
+    return csr_matrix((data, indices, offset), shape=(rows.size, rows.size)), rhs, rows, data[offset[:-1]]
+
+
+def solve_pressure(F, P, K, sv: ProjectionSettings, dt, band, p_void, rho_out, src, pre=None):
+    """P on the liquid from (1) (:func:`assemble`), the void beyond the free surface at
+    ``p_void`` (written into F.p, the conjugate gradients starting from what it holds).  ``pre``:
+    the run's :class:`Preconditioner` (None: a Jacobi one for this solve).
+    Returns (CG iterations, relative residual, converged)."""
+    from scipy.sparse.linalg import cg
+
+    system = assemble(F, P, K, sv, dt, band, p_void, rho_out, src)
+    if system is None:
+        return 0, 0.0, True
+    A, rhs, rows, diag = system
+    p = F.p
     if pre is None:
         pre = Preconditioner("Jacobi")
-    M = pre.operator(A, data[offset[:-1]])
+    M = pre.operator(A, diag)
     it = [0]
 
     def count(_):
